@@ -1,0 +1,73 @@
+"""Message <-> array conversions shared by the node, replay and the tools.
+
+They read fields by name only, so they accept rclpy messages (from a
+subscription) and rosbags messages (from a bag) alike: both have
+``msg.header.stamp.sec/.nanosec``, ``msg.name``, ``msg.position``, ``msg.points``...
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import numpy as np
+
+from .errors import InputError
+from .trajectory import JointTrajectory, TrajectoryPoint
+
+
+def stamp_to_ns(stamp: Any) -> int:
+    """``builtin_interfaces/Time`` (or Duration) -> integer nanoseconds."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def ns_to_stamp_fields(stamp_ns: int) -> tuple[int, int]:
+    """Integer nanoseconds -> (sec, nanosec) as in builtin_interfaces/Time."""
+    sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
+    return sec, nanosec
+
+
+class JointStateReader:
+    """Picks the controlled joints out of ``sensor_msgs/JointState`` messages by name.
+
+    Extra joints are ignored, order does not matter, NaN in fields the controller
+    does not use (effort) is fine. The name -> index map is cached while the
+    message's name list stays the same.
+    """
+
+    def __init__(self, joints: Sequence[str]) -> None:
+        self.joints = tuple(joints)
+        self._names: tuple[str, ...] | None = None
+        self._index: np.ndarray | None = None
+
+    def read(self, msg: Any) -> tuple[int, np.ndarray, np.ndarray]:
+        """(stamp_ns, positions, velocities) in ``joints`` order, or raise InputError."""
+        names = tuple(msg.name)
+        if names != self._names:
+            missing = [joint for joint in self.joints if joint not in names]
+            if missing:
+                raise InputError(f"joint state lacks joints {missing}")
+            self._index = np.array([names.index(joint) for joint in self.joints])
+            self._names = names
+        position = np.asarray(msg.position, dtype=float)
+        velocity = np.asarray(msg.velocity, dtype=float)
+        if position.shape != (len(names),) or velocity.shape != (len(names),):
+            raise InputError(f"joint state has {len(names)} names but {position.size} "
+                             f"positions and {velocity.size} velocities")
+        position = position[self._index]
+        velocity = velocity[self._index]
+        if not (np.isfinite(position).all() and np.isfinite(velocity).all()):
+            raise InputError("joint state has non-finite positions or velocities "
+                             "for controlled joints")
+        return stamp_to_ns(msg.header.stamp), position, velocity
+
+
+def trajectory_from_msg(msg: Any) -> JointTrajectory:
+    """``trajectory_msgs/JointTrajectory`` -> :class:`JointTrajectory` (not yet checked)."""
+    points = tuple(
+        TrajectoryPoint(stamp_to_ns(point.time_from_start) * 1e-9,
+                        np.asarray(point.positions, dtype=float),
+                        np.asarray(point.velocities, dtype=float) if len(point.velocities) else None,
+                        np.asarray(point.accelerations, dtype=float)
+                        if len(point.accelerations) else None)
+        for point in msg.points)
+    return JointTrajectory(tuple(msg.joint_names), points, stamp_to_ns(msg.header.stamp))

@@ -1,0 +1,134 @@
+"""The controller between messages and the law: what the node's callbacks call.
+
+:class:`ControllerCore` turns one joint-state sample (stamp in ns, positions and
+velocities in the controller's ``joints`` order) into one effort command. The
+ROS node, the offline experiment and bag replay all drive this same object, so a
+run replays to the same efforts. It has no ROS import: stamps are integer
+nanoseconds, so periods and reference times are computed exactly the same way
+everywhere.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from .errors import InputError
+from .laws import ControlLaw, DynamicsModel, LawRecord, make_law
+from .laws.tde import TimeDelayLaw
+from .params import ControllerParams
+from .trajectory import JointTrajectory, Reference, TrajectorySampler, accept_trajectory
+
+
+class CoreOutput(NamedTuple):
+    """One control step: the command and what led to it."""
+
+    stamp_ns: int
+    effort: np.ndarray
+    """N m, in ``joints`` order."""
+    reference: Reference
+    error: np.ndarray
+    """q_d - q, rad."""
+    period: float
+    """The period L used, s."""
+    record: LawRecord
+
+
+class ControllerCore:
+    """Law + reference + timing for one set of joints.
+
+    Args:
+        params: controller parameters (law, joints, gains).
+        model: the exact model, for ``ctc`` only.
+    """
+
+    def __init__(self, params: ControllerParams, *, model: DynamicsModel | None = None) -> None:
+        self.params = params
+        self._model = model
+        self.law: ControlLaw = make_law(params, model=model)
+        self.joints = params.joints
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the trajectory, the held position and the law's memory."""
+        self.law.reset()
+        self._last_stamp_ns: int | None = None
+        self._last_state: tuple[np.ndarray, np.ndarray] | None = None
+        self._hold: Reference | None = None
+        self._pending: JointTrajectory | None = None
+        self._sampler: TrajectorySampler | None = None
+
+    @property
+    def has_trajectory(self) -> bool:
+        return self._sampler is not None or self._pending is not None
+
+    @property
+    def trajectory_end_ns(self) -> int | None:
+        """When the active trajectory's last point is reached, ns; None without one."""
+        source = self._sampler or self._pending
+        if source is None:
+            return None
+        last = source.points[-1].time
+        return source.start_ns + round(last * 1e9)
+
+    def set_trajectory(self, trajectory: JointTrajectory, now_ns: int) -> JointTrajectory:
+        """Accept a new trajectory (it replaces the old one) or raise TrajectoryError.
+
+        It is joined from the latest measured state; before any state arrives,
+        from the first one.
+        """
+        accepted = accept_trajectory(trajectory, self.joints, now_ns)
+        self._pending = accepted
+        self._sampler = None
+        if self._last_state is not None:
+            self._start_pending(*self._last_state)
+        return accepted
+
+    def _start_pending(self, position: np.ndarray, velocity: np.ndarray) -> None:
+        self._sampler = TrajectorySampler(self._pending, position, velocity)
+        self._pending = None
+
+    def retune(self, params: ControllerParams) -> None:
+        """Use new gains from the next step on, keeping the TDE memory.
+
+        Changing ``joints`` is not a retune: build a new core.
+        """
+        if params.joints != self.joints:
+            raise InputError("joints cannot change while running")
+        law = make_law(params, model=self._model)
+        if isinstance(law, TimeDelayLaw) and isinstance(self.law, TimeDelayLaw):
+            law.take_memory(self.law)
+        self.law = law
+        self.params = params
+
+    def update(self, stamp_ns: int, position: np.ndarray, velocity: np.ndarray) -> CoreOutput:
+        """One step from a measured state, in ``joints`` order.
+
+        The period is the time since the previous sample (the nominal period on
+        the first). Raises InputError for a stamp that does not advance; the law's
+        errors pass through.
+        """
+        stamp_ns = int(stamp_ns)
+        if self._last_stamp_ns is None:
+            period = self.params["period"]
+        else:
+            if stamp_ns <= self._last_stamp_ns:
+                raise InputError(f"joint state stamp {stamp_ns} ns does not advance past "
+                                 f"{self._last_stamp_ns} ns")
+            period = (stamp_ns - self._last_stamp_ns) * 1e-9
+        if self._pending is not None:
+            self._start_pending(position, velocity)
+        if self._sampler is not None:
+            reference = self._sampler.sample(stamp_ns)
+        else:
+            if self._hold is None:
+                zeros = np.zeros(len(self.joints))
+                self._hold = Reference(np.array(position, dtype=float), zeros, zeros)
+            reference = self._hold
+        output = self.law.step(position, velocity, reference.position, reference.velocity,
+                               reference.acceleration, period)
+        self._last_stamp_ns = stamp_ns
+        self._last_state = (position, velocity)
+        return CoreOutput(stamp_ns, output.torque, reference, reference.position - position,
+                          period, output.record)

@@ -1,0 +1,194 @@
+"""The interface every control law implements, and its input checks.
+
+A law is a stateful object: ``reset()`` forgets the past, ``step()`` takes one
+sample of the measured state and of the reference and returns the torque to hold
+until the next sample. Every argument is checked at this entry point, and a step
+never returns a non-finite torque: it raises :class:`NonFiniteOutputError`
+instead, so a caller can stop the robot.
+"""
+
+from __future__ import annotations
+
+import abc
+import math
+from typing import ClassVar, NamedTuple
+
+import numpy as np
+
+from ..errors import InputError, NonFiniteOutputError
+
+
+class LawRecord(NamedTuple):
+    """Internals of one step, for logging. All arrays have n rows.
+
+    Quantities a law does not have are zeros (never NaN), so a record can be
+    published and plotted as it is.
+    """
+
+    sliding_variable: np.ndarray
+    """S, rad, shape (n,)."""
+    switching_term: np.ndarray
+    """The robust term u added to the reference acceleration, rad/s^2, shape (n,)
+    (K sign S, the super-twisting term, the RBF term, or the PD/PID terms)."""
+    tde_estimate: np.ndarray
+    """Time-delay estimate of the unknown dynamics ``tau_prev - Mbar ddq_prev``, N m, (n,)."""
+    rbf_weight_norms: np.ndarray
+    """Euclidean norms of the two RBF weight vectors per joint, shape (n, 2)."""
+    torque_demand: np.ndarray
+    """Torque before the effort limits are applied, N m, shape (n,)."""
+    saturated: np.ndarray
+    """True where the torque was clamped to the effort limit, shape (n,)."""
+
+
+class LawOutput(NamedTuple):
+    """What ``ControlLaw.step`` returns."""
+
+    torque: np.ndarray
+    """Torque to apply, N m, shape (n,), finite, within the effort limits."""
+    record: LawRecord
+
+
+def as_vector(value: object, size: int, name: str) -> np.ndarray:
+    """Convert ``value`` to a float vector of shape ``(size,)`` or raise InputError."""
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name} must be a sequence of {size} numbers: {exc}") from None
+    if array.shape != (size,):
+        raise InputError(f"{name} must have shape ({size},), got shape {array.shape}")
+    return array
+
+
+def check_positive_vector(value: object, size: int, name: str, *,
+                          allow_zero: bool = False) -> np.ndarray:
+    """A finite vector of shape (size,) whose entries are > 0 (or >= 0)."""
+    array = as_vector(value, size, name)
+    bad = ~np.isfinite(array) | ((array < 0) if allow_zero else (array <= 0))
+    if bad.any():
+        which = "non-negative" if allow_zero else "positive"
+        raise InputError(f"{name} must be finite and {which}, got {array.tolist()}")
+    return array
+
+
+def first_joint_vector(value: object, name: str) -> np.ndarray:
+    """A positive finite 1-D vector whose length defines the number of joints."""
+    array = np.asarray(value, dtype=float)
+    if array.ndim != 1 or array.size == 0:
+        raise InputError(f"{name} must be a non-empty list with one value per joint, "
+                         f"got shape {array.shape}")
+    return check_positive_vector(array, array.size, name)
+
+
+def check_gamma(gamma: float) -> float:
+    """The terminal-sliding power must satisfy 1 < gamma < 2 (eq. 2)."""
+    gamma = float(gamma)
+    if not 1.0 < gamma < 2.0:
+        raise InputError(f"gamma must satisfy 1 < gamma < 2, got {gamma}")
+    return gamma
+
+
+def check_mbar(mbar: object, size: int) -> np.ndarray:
+    """Constant inertia estimate Mbar: a diagonal (n,) or a full (n, n) matrix.
+
+    Returns the (n, n) matrix. A full matrix must be symmetric positive definite.
+    """
+    array = np.asarray(mbar, dtype=float)
+    if array.shape == (size,):
+        if not (np.isfinite(array).all() and (array > 0).all()):
+            raise InputError(f"diagonal Mbar must be finite and positive, got {array.tolist()}")
+        return np.diag(array)
+    if array.shape == (size * size,):
+        array = array.reshape(size, size)
+    if array.shape != (size, size):
+        raise InputError(
+            f"Mbar must have {size} (diagonal) or {size * size} (full, row-major) "
+            f"entries, got shape {array.shape}")
+    if not np.isfinite(array).all():
+        raise InputError("Mbar must be finite")
+    if not np.allclose(array, array.T, rtol=1e-9, atol=1e-12):
+        raise InputError("a full Mbar must be symmetric")
+    if np.linalg.eigvalsh(array).min() <= 0:
+        raise InputError("a full Mbar must be positive definite")
+    return array
+
+
+class ControlLaw(abc.ABC):
+    """Base of every law: input checks, effort limits, and the finite-output guard.
+
+    Subclasses implement :meth:`_compute`, returning the torque demand and the
+    record fields, and :meth:`_reset_state`.
+    """
+
+    name: ClassVar[str]
+    model_free: ClassVar[bool] = True
+
+    def __init__(self, n_joints: int, *, effort_limits: object = None) -> None:
+        if int(n_joints) != n_joints or n_joints < 1:
+            raise InputError(f"n_joints must be a positive integer, got {n_joints!r}")
+        self.n_joints = int(n_joints)
+        if effort_limits is None:
+            self.effort_limits = np.full(self.n_joints, np.inf)
+        else:
+            self.effort_limits = check_positive_vector(effort_limits, self.n_joints,
+                                                       "effort_limits")
+        self._zeros = np.zeros(self.n_joints)
+        self._zero_norms = np.zeros((self.n_joints, 2))
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget every past sample (TDE memory, integrals, RBF weights)."""
+        self._reset_state()
+
+    def step(self, q: object, dq: object, q_d: object, dq_d: object, ddq_d: object,
+             period: float) -> LawOutput:
+        """One control step.
+
+        Args:
+            q: measured joint positions, rad, shape (n,).
+            dq: measured joint velocities, rad/s, shape (n,).
+            q_d, dq_d, ddq_d: reference position (rad), velocity (rad/s) and
+                acceleration (rad/s^2), shape (n,).
+            period: the real time since the previous sample, s, > 0 (on the
+                first step after a reset, the nominal period).
+
+        Returns:
+            LawOutput with the torque (N m) to hold until the next sample.
+
+        Raises:
+            InputError: a wrong shape, a non-finite value, a period <= 0.
+            NonFiniteOutputError: the law computed a non-finite torque (the
+                internal state is left as it was before this step's commit).
+        """
+        n = self.n_joints
+        q = as_vector(q, n, "q")
+        dq = as_vector(dq, n, "dq")
+        q_d = as_vector(q_d, n, "q_d")
+        dq_d = as_vector(dq_d, n, "dq_d")
+        ddq_d = as_vector(ddq_d, n, "ddq_d")
+        if not np.isfinite(np.concatenate((q, dq, q_d, dq_d, ddq_d))).all():
+            raise InputError("q, dq, q_d, dq_d and ddq_d must be finite")
+        if not (isinstance(period, (int, float, np.floating)) and math.isfinite(period)
+                and period > 0):
+            raise InputError(f"period must be a finite number > 0 s, got {period!r}")
+        demand, sliding, switching, tde, norms = self._compute(
+            q, dq, q_d, dq_d, ddq_d, float(period))
+        if not np.isfinite(demand).all():
+            raise NonFiniteOutputError(
+                f"{self.name} computed a non-finite torque {demand.tolist()}")
+        torque = np.clip(demand, -self.effort_limits, self.effort_limits)
+        saturated = torque != demand
+        self._commit(torque)
+        return LawOutput(torque, LawRecord(sliding, switching, tde, norms, demand, saturated))
+
+    @abc.abstractmethod
+    def _compute(self, q: np.ndarray, dq: np.ndarray, q_d: np.ndarray, dq_d: np.ndarray,
+                 ddq_d: np.ndarray, period: float
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Return (torque demand, S, u, TDE estimate, RBF weight norms)."""
+
+    @abc.abstractmethod
+    def _reset_state(self) -> None:
+        """Reset the law's own memory."""
+
+    def _commit(self, torque: np.ndarray) -> None:
+        """Called with the applied (clamped) torque once a step succeeded."""

@@ -1,0 +1,107 @@
+"""Nonsingular terminal sliding-mode laws with time delay estimation.
+
+All three share ``tau = N_hat + Mbar [ddq_d + gamma^-1 Lambda sig(de, 2-gamma) + u]``
+and differ in the robust term ``u``:
+
+- :class:`Ntsmc` (eq. 7): ``u = K sign(S)``.
+- :class:`SuperTwisting` (eq. 14): ``u = beta sig(S, 1/2) + alpha * integral(sign S)``.
+- ``Rbfntsmstw`` (eq. 16, in :mod:`.rbfntsmstw`): the RBF-network estimate of the
+  super-twisting term.
+
+With ``e = q_d - q`` these signs give ``S dS/dt = -gamma Lambda^-1 |de|^(gamma-1) S u <= 0``.
+"""
+
+from __future__ import annotations
+
+import abc
+
+import numpy as np
+
+from .base import check_gamma, check_positive_vector, first_joint_vector
+from .powers import equivalent_term, sig, sliding_variable
+from .tde import TimeDelayLaw
+
+
+class TerminalSlidingLaw(TimeDelayLaw):
+    """Common part of the NTSM laws: the surface and the equivalent term.
+
+    Args:
+        lambda_: diagonal of Lambda, shape (n,), positive.
+        gamma: p / q, 1 < gamma < 2 (paper: 11 / 9).
+        mbar, acceleration_filter, effort_limits: see :class:`TimeDelayLaw`.
+    """
+
+    def __init__(self, *, lambda_: object, gamma: float, mbar: object,
+                 acceleration_filter: float = 0.0, effort_limits: object = None) -> None:
+        self.lambda_ = first_joint_vector(lambda_, "lambda")
+        self.gamma = check_gamma(gamma)
+        super().__init__(self.lambda_.size, mbar=mbar, acceleration_filter=acceleration_filter,
+                         effort_limits=effort_limits)
+
+    def _acceleration_term(self, error, error_rate, period):
+        sliding = sliding_variable(error, error_rate, self.lambda_, self.gamma)
+        switching, norms = self._robust_term(sliding, error_rate, period)
+        acceleration = equivalent_term(error_rate, self.lambda_, self.gamma) + switching
+        return acceleration, sliding, switching, norms
+
+    @abc.abstractmethod
+    def _robust_term(self, sliding: np.ndarray, error_rate: np.ndarray, period: float
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """Return (u in rad/s^2, RBF weight norms (n, 2))."""
+
+
+class Ntsmc(TerminalSlidingLaw):
+    """NTSMC with TDE, eq. (7): ``u = K_sw sign(S)``.
+
+    Args:
+        k_sw: switching gain per joint, rad/s^2, shape (n,), positive.
+    """
+
+    name = "ntsmc"
+
+    def __init__(self, *, k_sw: object, **common: object) -> None:
+        super().__init__(**common)
+        self.k_sw = check_positive_vector(k_sw, self.n_joints, "k_sw")
+
+    def _reset_law_state(self) -> None:
+        pass
+
+    def _robust_term(self, sliding, error_rate, period):
+        return self.k_sw * np.sign(sliding), self._zero_norms
+
+
+class SuperTwisting(TerminalSlidingLaw):
+    """Super-twisting NTSM with TDE, eq. (14).
+
+    ``u = beta sig(S, 1/2) + alpha z`` with ``z = integral(sign S) dt``, integrated
+    with the real period, the current sample included. The paper gives no values
+    for alpha and beta.
+
+    Args:
+        alpha: integral gain per joint, rad/s^3, shape (n,), positive.
+        beta: proportional gain per joint, shape (n,), positive.
+    """
+
+    name = "stw"
+
+    def __init__(self, *, alpha: object, beta: object, **common: object) -> None:
+        super().__init__(**common)
+        self.alpha = check_positive_vector(alpha, self.n_joints, "alpha")
+        self.beta = check_positive_vector(beta, self.n_joints, "beta")
+
+    def _reset_law_state(self) -> None:
+        self._sign_integral = np.zeros(self.n_joints)
+        self._pending_integral = self._sign_integral
+
+    def _robust_term(self, sliding, error_rate, period):
+        self._pending_integral = self._sign_integral + np.sign(sliding) * period
+        switching = self.beta * sig(sliding, 0.5) + self.alpha * self._pending_integral
+        return switching, self._zero_norms
+
+    def _commit_law_state(self) -> None:
+        self._sign_integral = self._pending_integral
+
+    def take_memory(self, other: TimeDelayLaw) -> None:
+        super().take_memory(other)
+        if isinstance(other, SuperTwisting):
+            self._sign_integral = other._sign_integral
