@@ -1,0 +1,29 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>arm_sim</name>
+  <version>0.1.0</version>
+  <description>
+    Simulated n-DOF arm plant (Pinocchio rigid-body dynamics on
+    example-robot-data models) and the closed-loop experiment tools that
+    drive rbfntsm_controller against it.
+  </description>
+  <maintainer email="rbfntsm@example.org">rbfntsm maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rbfntsm_controller</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>pinocchio</exec_depend>
+  <exec_depend>example-robot-data</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,43 @@
+"""ament_python package rbfntsm_controller (built with colcon, see scripts/setup.sh)."""
+import glob
+import os
+
+from setuptools import find_packages, setup
+
+package_name = 'rbfntsm_controller'
+HERE = os.path.dirname(os.path.abspath(__file__))
+# The YAML configs are shared by the whole repo and live at <repo>/config.
+# colcon runs setup.py from this directory, so a relative path reaches them.
+CONFIG_DIR = os.path.join(HERE, '..', '..', '..', 'config')
+configs = sorted(
+    os.path.relpath(p, HERE) for p in glob.glob(os.path.join(CONFIG_DIR, '*.yaml'))
+)
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(include=[package_name, package_name + '.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', configs),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='rbfntsm maintainers',
+    maintainer_email='rbfntsm@example.org',
+    description='Model-free RBFNN-HOMS nonsingular terminal sliding-mode torque control',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'controller_node = rbfntsm_controller.nodes.controller_node:main',
+            'reference_node = rbfntsm_controller.nodes.reference_node:main',
+            'recorder_node = rbfntsm_controller.nodes.recorder_node:main',
+            'send_trajectory = rbfntsm_controller.nodes.send_trajectory:main',
+            'bag_player = rbfntsm_controller.nodes.bag_player:main',
+            'rbfntsm-report = rbfntsm_controller.tools.report:main',
+            'rbfntsm-replay = rbfntsm_controller.tools.replay:main',
+        ],
+    },
+)
