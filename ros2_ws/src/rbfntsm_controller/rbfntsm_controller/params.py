@@ -37,7 +37,7 @@ class ParameterSpec(NamedTuple):
     """One parameter: name (dotted), kind, default (None: required where used), text."""
 
     name: str
-    kind: str  # "double", "integer", "string", "double_array", "integer_array", "string_array"
+    kind: str  # "bool", "double", "integer", "string", "double_array", "integer_array", "string_array"
     default: Any
     description: str
 
@@ -121,6 +121,10 @@ def convert_parameter(spec: ParameterSpec, value: Any) -> Any:
             if isinstance(value, bool) or float(value) != int(value):
                 raise TypeError("not an integer")
             return int(value)
+        if kind == "bool":
+            if not isinstance(value, bool):
+                raise TypeError("not true/false")
+            return value
         if kind == "string":
             if not isinstance(value, str):
                 raise TypeError("not a string")

@@ -98,30 +98,41 @@ def accept_trajectory(trajectory: JointTrajectory, joints: Sequence[str], now_ns
     return JointTrajectory(tuple(joints), tuple(points), start_ns)
 
 
-def _segment(p0: TrajectoryPoint, p1: TrajectoryPoint, t: float) -> Reference:
-    """Interpolate between two points at ``t`` s after p0 (p0.time <= t <= p1.time)."""
-    duration = p1.time - p0.time
+def _segment_coefficients(p0: TrajectoryPoint, p1: TrajectoryPoint) -> np.ndarray:
+    """Polynomial coefficients c[0..5] (shape (6, n)) of the segment from p0 to p1,
+    in the time since p0: quintic, cubic or linear by the fields both points carry."""
+    T = p1.time - p0.time
+    x0, x1 = p0.positions, p1.positions
+    coefficients = np.zeros((6, x0.size))
+    coefficients[0] = x0
     if p0.velocities is None or p1.velocities is None:
-        slope = (p1.positions - p0.positions) / duration
-        zeros = np.zeros_like(slope)
-        return Reference(p0.positions + slope * t, slope, zeros)
-    x0, v0, x1, v1 = p0.positions, p0.velocities, p1.positions, p1.velocities
-    T = duration
+        coefficients[1] = (x1 - x0) / T
+        return coefficients
+    v0, v1 = p0.velocities, p1.velocities
+    coefficients[1] = v0
     if p0.accelerations is None or p1.accelerations is None:
-        c2 = (3 * (x1 - x0) - (2 * v0 + v1) * T) / T ** 2
-        c3 = (2 * (x0 - x1) + (v0 + v1) * T) / T ** 3
-        return Reference(x0 + v0 * t + c2 * t ** 2 + c3 * t ** 3,
-                         v0 + 2 * c2 * t + 3 * c3 * t ** 2,
-                         2 * c2 + 6 * c3 * t)
+        coefficients[2] = (3 * (x1 - x0) - (2 * v0 + v1) * T) / T ** 2
+        coefficients[3] = (2 * (x0 - x1) + (v0 + v1) * T) / T ** 3
+        return coefficients
     a0, a1 = p0.accelerations, p1.accelerations
-    c2 = a0 / 2
-    c3 = (20 * (x1 - x0) - (8 * v1 + 12 * v0) * T - (3 * a0 - a1) * T ** 2) / (2 * T ** 3)
-    c4 = (30 * (x0 - x1) + (14 * v1 + 16 * v0) * T + (3 * a0 - 2 * a1) * T ** 2) / (2 * T ** 4)
-    c5 = (12 * (x1 - x0) - 6 * (v1 + v0) * T - (a0 - a1) * T ** 2) / (2 * T ** 5)
-    return Reference(
-        x0 + v0 * t + c2 * t ** 2 + c3 * t ** 3 + c4 * t ** 4 + c5 * t ** 5,
-        v0 + 2 * c2 * t + 3 * c3 * t ** 2 + 4 * c4 * t ** 3 + 5 * c5 * t ** 4,
-        a0 + 6 * c3 * t + 12 * c4 * t ** 2 + 20 * c5 * t ** 3)
+    coefficients[2] = a0 / 2
+    coefficients[3] = (20 * (x1 - x0) - (8 * v1 + 12 * v0) * T - (3 * a0 - a1) * T ** 2) / (2 * T ** 3)
+    coefficients[4] = (30 * (x0 - x1) + (14 * v1 + 16 * v0) * T + (3 * a0 - 2 * a1) * T ** 2) / (2 * T ** 4)
+    coefficients[5] = (12 * (x1 - x0) - 6 * (v1 + v0) * T - (a0 - a1) * T ** 2) / (2 * T ** 5)
+    return coefficients
+
+
+_VELOCITY_SCALE = np.arange(6.0)
+_ACCELERATION_SCALE = np.arange(6.0) * np.arange(-1.0, 5.0)
+
+
+def _evaluate(coefficients: np.ndarray, t: float) -> Reference:
+    """Position, velocity and acceleration of a segment polynomial at ``t``."""
+    powers = t ** np.array([0.0, 1.0, 2.0, 3.0, 4.0, 5.0])
+    position = powers @ coefficients
+    velocity = (_VELOCITY_SCALE[1:] * powers[:5]) @ coefficients[1:]
+    acceleration = (_ACCELERATION_SCALE[2:] * powers[:4]) @ coefficients[2:]
+    return Reference(position, velocity, acceleration)
 
 
 class TrajectorySampler:
@@ -142,6 +153,7 @@ class TrajectorySampler:
                                              np.array(velocity, float),
                                              np.zeros(len(position)) if has_acc else None))
         self.points = tuple(points)
+        self._coefficients = [_segment_coefficients(p0, p1) for p0, p1 in zip(points, points[1:])]
         self.start_ns = trajectory.start_ns
         self.times = np.array([p.time for p in self.points])
         self.end_time = self.points[-1].time
@@ -159,7 +171,7 @@ class TrajectorySampler:
             return self._before
         index = int(np.searchsorted(self.times, t, side="right")) - 1
         index = min(max(index, 0), len(self.points) - 2)
-        return _segment(self.points[index], self.points[index + 1], t - self.points[index].time)
+        return _evaluate(self._coefficients[index], t - self.points[index].time)
 
 
 def paper_reference(t: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

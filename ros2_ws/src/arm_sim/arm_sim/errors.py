@@ -1,0 +1,11 @@
+"""Exceptions raised by arm_sim."""
+
+from rbfntsm_controller.errors import RbfntsmError
+
+
+class PlantError(RbfntsmError, ValueError):
+    """A robot model cannot be built, or a plant setting is invalid."""
+
+
+class ConfigError(RbfntsmError, ValueError):
+    """An experiment configuration is invalid."""

@@ -1,0 +1,146 @@
+"""The offline closed loop: plant and controller with no middleware in between.
+
+It drives the same :class:`~rbfntsm_controller.core.ControllerCore` the ROS node
+calls, with the same integer-nanosecond stamps, so a lockstep ROS run computes the
+same efforts. An experiment is one parameter YAML with three sections:
+``rbfntsm_controller`` (the controller), ``plant_node`` (the simulated arm) and
+``reference_node`` (the trajectory).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Callable, NamedTuple
+
+import numpy as np
+
+from rbfntsm_controller.analysis.runs import Run
+from rbfntsm_controller.core import ControllerCore
+from rbfntsm_controller.errors import NonFiniteOutputError
+from rbfntsm_controller.params import (ControllerParams, ParameterSpec, from_parameters,
+                                       load_parameter_file, parse_parameters)
+from rbfntsm_controller.trajectory import JointTrajectory, paper_trajectory
+
+from .errors import ConfigError
+from .plant.config import PLANT_NODE_NAME, build_plant, plant_settings
+from .plant.simulator import ArmSimulator
+
+CONTROLLER_NODE_NAME = "rbfntsm_controller"
+REFERENCE_NODE_NAME = "reference_node"
+
+REFERENCE_SCHEMA: tuple[ParameterSpec, ...] = (
+    ParameterSpec("trajectory", "string", "paper", "'paper' (eq. 33) or a trajectory YAML path"),
+    ParameterSpec("joints", "string_array", [], "joints of the paper trajectory (empty: the controller's)"),
+    ParameterSpec("duration", "double", 10.0, "paper trajectory duration, s"),
+    ParameterSpec("segments", "integer", 10, "points of the paper trajectory, minus one"),
+    ParameterSpec("start_delay", "double", 0.0, "s between receipt and the trajectory's start"),
+    ParameterSpec("topic", "string", "/rbfntsm_controller/joint_trajectory", "where to send it"),
+    ParameterSpec("exit_after_publish", "bool", True, "exit once the trajectory is sent"),
+)
+
+DIVERGENCE_ERROR = np.pi
+"""|q_d - q| beyond this (rad) stops a run as diverged: half a turn off is not tracking."""
+
+
+class Experiment(NamedTuple):
+    """Everything one config file describes."""
+
+    path: Path
+    controller: ControllerParams
+    plant: dict[str, Any]
+    reference: dict[str, Any]
+
+    @property
+    def period_ns(self) -> int:
+        return round(1e9 / self.plant["rate"])
+
+    @property
+    def trajectory(self) -> JointTrajectory:
+        return reference_trajectory(self.reference, self.controller.joints)
+
+
+def reference_trajectory(settings: dict[str, Any], joints: tuple[str, ...]) -> JointTrajectory:
+    """The trajectory the reference node sends, from its settings."""
+    if settings["trajectory"] == "paper":
+        return paper_trajectory(settings["joints"] or joints, settings["duration"],
+                                settings["segments"])
+    from rbfntsm_controller.trajectory_file import load_trajectory_file
+    return load_trajectory_file(settings["trajectory"])
+
+
+def load_experiment(path: str | Path, *, law: str | None = None) -> Experiment:
+    """Read an experiment YAML; ``law`` overrides the controller's."""
+    path = Path(path)
+    sections = load_parameter_file(path)
+    for name in (CONTROLLER_NODE_NAME, PLANT_NODE_NAME):
+        if name not in sections:
+            raise ConfigError(f"{path} has no '{name}' section")
+    controller = dict(sections[CONTROLLER_NODE_NAME])
+    controller.pop("use_sim_time", None)
+    if law is not None:
+        controller["law"] = law
+    plant = dict(sections[PLANT_NODE_NAME])
+    plant.pop("use_sim_time", None)
+    reference = dict(sections.get(REFERENCE_NODE_NAME, {}))
+    reference.pop("use_sim_time", None)
+    return Experiment(path, from_parameters(controller), plant_settings(plant),
+                      parse_parameters(REFERENCE_SCHEMA, reference, "reference"))
+
+
+def run_offline(experiment: Experiment, *, law: str | None = None,
+                duration: float | None = None,
+                progress: Callable[[float], None] | None = None) -> Run:
+    """Run one law in closed loop on the simulated plant.
+
+    Samples at the plant's rate for ``duration`` s (default: the trajectory's
+    end). A run whose error exceeds :data:`DIVERGENCE_ERROR`, whose state or torque
+    becomes non-finite, is stopped and returned with ``diverged_at`` set.
+    """
+    params = experiment.controller if law is None else experiment.controller.with_values(
+        {"law": law})
+    simulator: ArmSimulator = build_plant(experiment.plant)
+    arm = simulator.arm
+    missing = [joint for joint in params.joints if joint not in arm.joint_names]
+    if missing:
+        raise ConfigError(f"controller joints {missing} are not joints of {arm.name} "
+                          f"({list(arm.joint_names)})")
+    if tuple(params.joints) != arm.joint_names:
+        raise ConfigError("offline, the controller must drive all plant joints in model order "
+                          f"{list(arm.joint_names)}")
+    core = ControllerCore(params, model=arm)
+    trajectory = experiment.trajectory
+    core.set_trajectory(trajectory, now_ns=0)
+    period_ns = experiment.period_ns
+    end_ns = core.trajectory_end_ns if duration is None else round(duration * 1e9)
+    steps = int(end_ns // period_ns)
+    n = arm.n_joints
+    times = np.zeros(steps)
+    position = np.zeros((steps, n))
+    reference = np.zeros((steps, n))
+    effort = np.zeros((steps, n))
+    diverged_at, reason = None, ""
+    done = 0
+    for k in range(steps):
+        stamp_ns = k * period_ns
+        measured = simulator.measure()
+        try:
+            output = core.update(stamp_ns, measured.position, measured.velocity)
+        except NonFiniteOutputError as exc:
+            diverged_at, reason = stamp_ns * 1e-9, str(exc)
+            break
+        times[k] = stamp_ns * 1e-9
+        position[k] = measured.position
+        reference[k] = output.reference.position
+        effort[k] = output.effort
+        done = k + 1
+        if np.abs(output.error).max() > DIVERGENCE_ERROR:
+            diverged_at, reason = times[k], f"|e| > {DIVERGENCE_ERROR:.3f} rad"
+            break
+        simulator.step(output.effort, period_ns * 1e-9)
+        if not simulator.is_finite():
+            diverged_at, reason = (stamp_ns + period_ns) * 1e-9, "non-finite plant state"
+            break
+        if progress is not None and k % 100 == 0:
+            progress(stamp_ns * 1e-9)
+    return Run(params.law, params.joints, times[:done], position[:done], reference[:done],
+               effort[:done], diverged_at, reason)
