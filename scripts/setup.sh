@@ -36,6 +36,11 @@ case "$RBFNTSM_BUILD" in
 esac
 
 log() { printf '[setup] %s\n' "$*"; }
+on_err() {  # never fail silently (but leave the `set +e` sections alone)
+    local rc=$? line=$1
+    case $- in *e*) echo "[setup] FAILED (exit $rc) at scripts/setup.sh line $line: $BASH_COMMAND" >&2; exit "$rc" ;; esac
+}
+trap 'on_err $LINENO' ERR
 t_start=$SECONDS
 
 # One set-up at a time per checkout (run.sh and test.sh may start together).
@@ -101,9 +106,11 @@ BUILD_STAMP="$WS/install/.rbfntsm-build.sha256"
 src_hash="$(
     {
         echo "mode=$RBFNTSM_BUILD venv=$VENV req=$want"
-        find "$WS/src" "$REPO/config" \( -name __pycache__ -o -name '*.egg-info' \) -prune \
-            -o \( -type f -o -type l \) ! -name '*.pyc' -print0 2>/dev/null \
-            | LC_ALL=C sort -z | xargs -0 -r sha256sum
+        for d in "$WS/src" "$REPO/config"; do
+            [ -d "$d" ] || continue
+            find "$d" \( -name __pycache__ -o -name '*.egg-info' \) -prune \
+                -o \( -type f -o -type l \) ! -name '*.pyc' -print0
+        done | LC_ALL=C sort -z | xargs -0 -r sha256sum
     } | sha256sum | cut -d' ' -f1
 )"
 installed_ok=1
