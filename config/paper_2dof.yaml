@@ -1,0 +1,57 @@
+# The paper's experiment with its published parameters, verbatim (Rezoug et al., section 4).
+# FLAGGED: with Mbar = diag(6.7, 0.2) the time-delay estimation is unstable on this very
+# arm: max rho(I - M(q)^-1 Mbar) is about 6.2 at q2 = 0 (rbfntsm-check-tde says so and
+# exits 1), so a faithful discrete-time run diverges within a second. The stable
+# counterpart, and the project's default, is paper_2dof_stable.yaml.
+rbfntsm_controller:
+  ros__parameters:
+    law: rbfntsmstw
+    joints: [joint1, joint2]
+    period: 0.01               # 10 ms sampling, as the paper
+    gamma_p: 11                # gamma = p/q = 11/9
+    gamma_q: 9
+    lambda: [1.1, 2.0]
+    mbar: [6.7, 0.2]           # diagonal, as published
+    acceleration_filter: 0.0
+    effort_limits: []
+    ntsmc:
+      k_sw: [10.5, 21.5]
+    stw:                       # not given by the paper; ours
+      alpha: [2.0, 2.0]
+      beta: [5.0, 5.0]
+    rbfntsmstw:
+      nodes1: [18, 15]
+      nodes2: [25, 25]
+      sigma1: [0.2, 0.2]
+      sigma2: [0.2, 0.2]
+      delta1: [40.0, 0.4]
+      delta2: [15.0, 2.0]
+      centre_range: [-1.0, 1.0]
+      centre_layout: diagonal  # the paper does not say how 2-D centres fill [-1, 1]
+      input_pairing: wrap      # the paper is silent on the last joint's S_(i+1)
+    tdc:                       # baselines, not in the paper
+      kp: [100.0, 100.0]
+      kd: [20.0, 20.0]
+    ctc:
+      kp: [100.0, 100.0]
+      kd: [20.0, 20.0]
+    pid:
+      kp: [2000.0, 800.0]
+      ki: [500.0, 200.0]
+      kd: [300.0, 100.0]
+      k_ff: [0.0, 0.0]
+
+plant_node:
+  ros__parameters:
+    robot: paper_2dof          # eqs. 30-32: m1 = 1 kg, m2 = 2 kg, l1 = 1 m, l2 = 2 m, g = 9.8
+    joints: [joint1, joint2]
+    initial_position: [0.0, 0.0]
+    rate: 100.0
+    physics_substep: 0.001
+    integrator: euler
+
+reference_node:
+  ros__parameters:
+    trajectory: paper          # eq. 33, both joints, 0 -> pi/4 in 10 s
+    duration: 10.0
+    segments: 10
