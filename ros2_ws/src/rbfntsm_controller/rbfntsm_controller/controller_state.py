@@ -26,6 +26,7 @@ FIELDS = (
     "rbf_weight_norm1",        # |W1_i|
     "rbf_weight_norm2",        # |W2_i|
     "period",                  # L used for this step, s (same for every joint)
+    "stamp",                   # the joint state's stamp, s (same for every joint)
 )
 
 
@@ -37,7 +38,8 @@ def pack(output: CoreOutput) -> np.ndarray:
         output.reference.position, output.reference.velocity, output.reference.acceleration,
         output.error, output.effort, record.torque_demand, record.saturated.astype(float),
         record.sliding_variable, record.switching_term, record.tde_estimate,
-        record.rbf_weight_norms[:, 0], record.rbf_weight_norms[:, 1], np.full(n, output.period)))
+        record.rbf_weight_norms[:, 0], record.rbf_weight_norms[:, 1], np.full(n, output.period),
+        np.full(n, output.stamp_ns * 1e-9)))
 
 
 def unpack(data: object, n_joints: int) -> dict[str, np.ndarray]:
