@@ -1,0 +1,290 @@
+"""Every law: shapes for n joints, signs, convergence, adaptation, bad input."""
+
+import numpy as np
+import pytest
+
+from rbfntsm_controller.errors import InputError, NonFiniteOutputError
+from rbfntsm_controller.laws import (ComputedTorque, EffortPid, Ntsmc, Rbfntsmstw,
+                                     SuperTwisting, TimeDelayPd)
+
+GAMMA = 11 / 9
+
+
+class DoubleIntegrator:
+    """``m ddq = tau`` per joint: the plant on which TDE with Mbar = m is exact."""
+
+    def __init__(self, mass):
+        self.mass = np.asarray(mass, dtype=float)
+
+    def mass_matrix(self, q):
+        return np.diag(self.mass)
+
+    def nonlinear_effects(self, q, dq):
+        return np.zeros_like(q)
+
+
+def build(name, n, **overrides):
+    ones = np.ones(n)
+    sliding = dict(lambda_=1.5 * ones, gamma=GAMMA, mbar=2.0 * ones)
+    if name == "ntsmc":
+        return Ntsmc(k_sw=3 * ones, **{**sliding, **overrides})
+    if name == "stw":
+        return SuperTwisting(alpha=ones, beta=2 * ones, **{**sliding, **overrides})
+    if name == "rbfntsmstw":
+        return Rbfntsmstw(nodes1=[18] * n, nodes2=[25] * n, sigma1=0.2 * ones, sigma2=0.2 * ones,
+                          delta1=40 * ones, delta2=15 * ones, **{**sliding, **overrides})
+    if name == "tdc":
+        return TimeDelayPd(kp=100 * ones, kd=20 * ones, mbar=2.0 * ones, **overrides)
+    if name == "ctc":
+        return ComputedTorque(model=DoubleIntegrator(2.0 * ones), kp=100 * ones, kd=20 * ones,
+                              **overrides)
+    if name == "pid":
+        return EffortPid(kp=200 * ones, ki=10 * ones, kd=30 * ones, k_ff=0 * ones, **overrides)
+    raise AssertionError(name)
+
+
+LAWS = ("ntsmc", "stw", "rbfntsmstw", "tdc", "ctc", "pid")
+
+
+def simulate(law, plant_mass, q0, duration, dt=1e-3, reference=None, dq0=None):
+    """Closed loop on a double integrator; returns times, errors, torques, records."""
+    n = len(q0)
+    q, dq = np.array(q0, float), np.zeros(n) if dq0 is None else np.array(dq0, float)
+    zeros = np.zeros(n)
+    times, errors, torques, records = [], [], [], []
+    for k in range(round(duration / dt)):
+        q_d, dq_d, ddq_d = reference(k * dt) if reference else (zeros, zeros, zeros)
+        out = law.step(q, dq, q_d, dq_d, ddq_d, dt)
+        times.append(k * dt)
+        errors.append(q_d - q)
+        torques.append(out.torque)
+        records.append(out.record)
+        dq = dq + dt * out.torque / plant_mass
+        q = q + dt * dq
+    return np.array(times), np.array(errors), np.array(torques), records
+
+
+@pytest.mark.parametrize("n", [1, 2, 6, 7])
+@pytest.mark.parametrize("name", LAWS)
+def test_every_law_returns_n_torques_and_a_full_record(name, n):
+    law = build(name, n)
+    rng = np.random.default_rng(n)
+    for _ in range(3):
+        q, dq, q_d, dq_d, ddq_d = rng.normal(size=(5, n))
+        out = law.step(q, dq, q_d, dq_d, ddq_d, 0.01)
+        assert out.torque.shape == (n,)
+        assert np.isfinite(out.torque).all()
+        record = out.record
+        for field in ("sliding_variable", "switching_term", "tde_estimate", "torque_demand",
+                      "saturated"):
+            assert getattr(record, field).shape == (n,), field
+            assert np.isfinite(getattr(record, field).astype(float)).all(), field
+        assert record.rbf_weight_norms.shape == (n, 2)
+
+
+@pytest.mark.parametrize("name", LAWS)
+def test_every_law_regulates_a_double_integrator_to_zero(name):
+    """A wrong sign in e, S, the equivalent term or u makes this diverge."""
+    # RBFNTSMSTW: each joint's networks read (S_i, S_i) here; with the paper's coupled
+    # input (S_i, S_i+1) and diagonal centres, S_1 = -S_2 lies outside every node (see
+    # test_diagonal_centres_cover_only_equal_inputs). It learns only while de != 0,
+    # so the arm starts moving (see the test after).
+    law = build(name, 2, input_pairing="self") if name == "rbfntsmstw" else build(name, 2)
+    _, errors, torques, _ = simulate(law, plant_mass=2.0, q0=[0.3, -0.2], dq0=[0.1, -0.1],
+                                     duration=8.0)
+    assert np.abs(errors[-500:]).max() < 5e-3
+    assert np.isfinite(torques).all()
+
+
+def test_diagonal_centres_cover_only_equal_inputs():
+    """The paper leaves the 2-D centres open; on the diagonal c_j = (t_j, t_j) a network
+    input (S_i, S_i+1) off the diagonal activates no node: the coupled input then only
+    works while joints have similar S, as in the paper's experiment (same reference on
+    both joints). The grid layout covers the square."""
+    from rbfntsm_controller.laws.rbf import RbfBank
+    diagonal = RbfBank([25], np.array([0.2]), (-1.0, 1.0), "diagonal")
+    grid = RbfBank([25], np.array([0.2]), (-1.0, 1.0), "grid")
+    on, off = np.array([[0.5, 0.5]]), np.array([[0.5, -0.5]])
+    assert diagonal.activations(on).max() > 0.9
+    assert diagonal.activations(off).max() < 5e-3  # the nearest node, (0, 0), is 0.71 away
+    assert grid.activations(off).max() > 0.9
+
+
+def test_rbfntsmstw_at_rest_with_zero_weights_does_not_move():
+    """A property of eqs. (15)-(27), documented: with W = 0 and de = 0 exactly, u = 0 and
+    adaptation pauses (|de|^(gamma-1) = 0), so the law only feeds forward ddq_d and the
+    equivalent term. A reference that moves (any trajectory) or the slightest velocity
+    error starts it; an exact set-point step from rest does not."""
+    law = build("rbfntsmstw", 2)
+    _, errors, torques, _ = simulate(law, plant_mass=2.0, q0=[0.3, -0.2], duration=1.0)
+    np.testing.assert_allclose(torques, 0.0)
+    np.testing.assert_allclose(errors[-1], [-0.3, 0.2])
+
+
+def test_ntsm_converges_in_finite_time_on_a_double_integrator():
+    """Exact TDE (Mbar = m): after reaching S = 0 the error follows
+    de = -sig(Lambda e, 1/gamma), which reaches e = 0 in finite time
+    t_s = |e0|^(1 - 1/gamma) / (lambda^(1/gamma) (1 - 1/gamma)); a linear surface would
+    only approach it exponentially."""
+    lambda_, k_sw = 1.5, 20.0
+    law = Ntsmc(k_sw=[k_sw], lambda_=[lambda_], gamma=GAMMA, mbar=[1.0])
+    times, errors, _, records = simulate(law, plant_mass=1.0, q0=[-0.5], duration=8.0, dt=1e-4)
+    sliding = np.array([r.sliding_variable[0] for r in records])
+    reached = np.argmax(np.abs(sliding) < 1e-3)
+    assert 0 < reached and times[reached] < 2.0
+    e_reach = abs(errors[reached, 0])
+    settle = e_reach ** (1 - 1 / GAMMA) / (lambda_ ** (1 / GAMMA) * (1 - 1 / GAMMA))
+    after = times >= times[reached] + 1.2 * settle
+    assert after.any()
+    assert np.abs(errors[after, 0]).max() < 2e-3
+    # Finite time, not exponential: the error is tiny at the predicted settling time
+    # while an exponential with the surface's initial rate would still be far off.
+    linear_rate = lambda_ ** (1 / GAMMA) * e_reach ** (1 / GAMMA - 1)
+    assert np.abs(errors[after, 0]).max() < 0.1 * e_reach * np.exp(-linear_rate * 1.2 * settle)
+
+
+def test_ntsmc_switching_term_is_k_sign_s():
+    law = build("ntsmc", 2)
+    out = law.step([0, 0], [0, 0], [0.1, -0.1], [0, 0], [0, 0], 0.01)
+    np.testing.assert_allclose(out.record.switching_term, [3.0, -3.0])
+    # First step: TDE memory is zero, so tau = Mbar (eq + u) = 2 * (+-3).
+    np.testing.assert_allclose(out.torque, [6.0, -6.0])
+
+
+def test_tde_uses_the_previous_torque_and_the_measured_acceleration():
+    law = build("tdc", 1)
+    law.step([0.0], [0.0], [0.0], [0.0], [0.0], 0.01)  # tau_prev = 0
+    first = law.step([0.0], [0.0], [0.1], [0.0], [0.0], 0.01)
+    tau_prev = first.torque
+    out = law.step([0.0], [0.05], [0.1], [0.0], [0.0], 0.01)
+    ddq_prev = (0.05 - 0.0) / 0.01
+    np.testing.assert_allclose(out.record.tde_estimate, tau_prev - 2.0 * ddq_prev)
+    expected = tau_prev - 2.0 * ddq_prev + 2.0 * (20 * (0 - 0.05) + 100 * 0.1)
+    np.testing.assert_allclose(out.torque, expected)
+
+
+def test_acceleration_filter_smooths_the_estimate():
+    raw, filtered = build("tdc", 1), build("tdc", 1, acceleration_filter=0.05)
+    for law in (raw, filtered):
+        law.step([0.0], [0.0], [0.0], [0.0], [0.0], 0.01)
+    jump_raw = raw.step([0.0], [0.1], [0.0], [0.0], [0.0], 0.01).record.tde_estimate
+    jump_filtered = filtered.step([0.0], [0.1], [0.0], [0.0], [0.0], 0.01).record.tde_estimate
+    # blend = L / (L + T) = 1/6 of the raw acceleration estimate 10 rad/s^2
+    np.testing.assert_allclose(jump_raw, -2.0 * 10.0)
+    np.testing.assert_allclose(jump_filtered, -2.0 * 10.0 / 6.0)
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_rbf_adaptation_drives_u_toward_sign_s(sign):
+    """Eq. (27) makes S * u grow: the weights learn a term that opposes S."""
+    law = build("rbfntsmstw", 2)
+    q_d = sign * np.array([0.2, 0.1])
+    dq_d = sign * np.array([0.5, 0.3])       # de != 0 so adaptation runs
+    outputs = [law.step([0, 0], [0, 0], q_d, dq_d, [0, 0], 0.01) for _ in range(5)]
+    assert np.all(outputs[0].record.switching_term == 0)  # weights start at zero
+    sliding = outputs[-1].record.sliding_variable
+    assert np.all(np.sign(sliding) == sign)
+    assert np.all(outputs[-1].record.switching_term * sliding > 0)
+    norms = np.array([o.record.rbf_weight_norms for o in outputs])
+    assert np.all(np.diff(norms, axis=0) > 0)
+
+
+def test_rbf_adaptation_pauses_at_zero_velocity_error():
+    law = build("rbfntsmstw", 2)
+    out = law.step([0, 0], [0, 0], [0.2, 0.1], [0, 0], [0, 0], 0.01)
+    np.testing.assert_allclose(out.record.rbf_weight_norms, 0.0)
+
+
+def test_rbf_weight_limit_and_leakage_bound_the_weights():
+    limited = build("rbfntsmstw", 1, weight_limit=0.5)
+    leaky = build("rbfntsmstw", 1, leakage=5.0)
+    free = build("rbfntsmstw", 1)
+    for _ in range(200):
+        norms = [law.step([0], [0], [0.5], [1.0], [0], 0.01).record.rbf_weight_norms
+                 for law in (limited, leaky, free)]
+    assert norms[0].max() <= 0.5 + 1e-12
+    assert norms[1].max() < norms[2].max()
+
+
+def test_stw_integrates_sign_s_with_the_real_period():
+    law = build("stw", 1)
+    first = law.step([0], [0], [0.1], [0], [0], 0.01)
+    second = law.step([0], [0], [0.1], [0], [0], 0.03)
+    # u = beta sqrt|S| + alpha * integral(sign S): integral 0.01 then 0.04
+    np.testing.assert_allclose(first.record.switching_term, 2 * np.sqrt(0.1) + 0.01)
+    np.testing.assert_allclose(second.record.switching_term, 2 * np.sqrt(0.1) + 0.04)
+
+
+def test_effort_limits_clamp_and_report_saturation():
+    law = build("ntsmc", 2, effort_limits=[1.0, 100.0])
+    out = law.step([0, 0], [0, 0], [0.1, -0.1], [0, 0], [0, 0], 0.01)
+    np.testing.assert_allclose(out.torque, [1.0, -6.0])
+    np.testing.assert_array_equal(out.record.saturated, [True, False])
+    np.testing.assert_allclose(out.record.torque_demand, [6.0, -6.0])
+    # TDE continues from the applied torque, not the demand.
+    again = law.step([0, 0], [0, 0], [0.1, -0.1], [0, 0], [0, 0], 0.01)
+    np.testing.assert_allclose(again.record.tde_estimate, [1.0, -6.0])
+
+
+def test_reset_forgets_the_past():
+    law = build("rbfntsmstw", 2)
+    first = law.step([0, 0], [0, 0], [0.2, 0.1], [0.5, 0.3], [0, 0], 0.01)
+    for _ in range(10):
+        law.step([0, 0], [0.1, 0], [0.2, 0.1], [0.5, 0.3], [0, 0], 0.01)
+    law.reset()
+    again = law.step([0, 0], [0, 0], [0.2, 0.1], [0.5, 0.3], [0, 0], 0.01)
+    np.testing.assert_allclose(again.torque, first.torque)
+
+
+GOOD = dict(q=[0, 0], dq=[0, 0], q_d=[0, 0], dq_d=[0, 0], ddq_d=[0, 0], period=0.01)
+
+
+@pytest.mark.parametrize("name", LAWS)
+@pytest.mark.parametrize("argument, value, message", [
+    ("q", [0, 0, 0], r"q must have shape \(2,\)"),
+    ("dq", [[0, 0]], r"dq must have shape \(2,\)"),
+    ("q_d", ["a", 0], "q_d must be a sequence of 2 numbers"),
+    ("dq_d", [np.nan, 0], "must be finite"),
+    ("ddq_d", [np.inf, 0], "must be finite"),
+    ("q", [0, -np.inf], "must be finite"),
+    ("period", 0.0, "period must be a finite number > 0"),
+    ("period", -0.01, "period must be a finite number > 0"),
+    ("period", float("nan"), "period must be a finite number > 0"),
+    ("period", "0.01", "period must be a finite number > 0"),
+])
+def test_bad_step_input_is_rejected_with_a_clear_error(name, argument, value, message):
+    law = build(name, 2)
+    with pytest.raises(InputError, match=message):
+        law.step(**{**GOOD, argument: value})
+
+
+@pytest.mark.parametrize("build_bad, message", [
+    (lambda: Ntsmc(k_sw=[1, 1], lambda_=[1, -1], gamma=GAMMA, mbar=[1, 1]), "lambda must be"),
+    (lambda: Ntsmc(k_sw=[1], lambda_=[1, 1], gamma=GAMMA, mbar=[1, 1]), r"k_sw must have shape"),
+    (lambda: Ntsmc(k_sw=[1, 1], lambda_=[1, 1], gamma=2.5, mbar=[1, 1]), "1 < gamma < 2"),
+    (lambda: Ntsmc(k_sw=[1, 1], lambda_=[1, 1], gamma=GAMMA, mbar=[1, 0]), "diagonal Mbar"),
+    (lambda: Ntsmc(k_sw=[1, 1], lambda_=[1, 1], gamma=GAMMA, mbar=[1, 2, 3, 1]), "symmetric"),
+    (lambda: Ntsmc(k_sw=[1, 1], lambda_=[1, 1], gamma=GAMMA, mbar=[1, 2, 2, 1]),
+     "positive definite"),
+    (lambda: Ntsmc(k_sw=[1, 1], lambda_=[1, 1], gamma=GAMMA, mbar=[1, 1, 1]), "Mbar must have"),
+    (lambda: Ntsmc(k_sw=[1, 1], lambda_=[1, 1], gamma=GAMMA, mbar=[1, 1],
+                   acceleration_filter=-1), "acceleration_filter"),
+    (lambda: build("rbfntsmstw", 2, centre_layout="ring"), "centre layout"),
+    (lambda: build("rbfntsmstw", 2, input_pairing="next"), "input_pairing"),
+    (lambda: build("ntsmc", 2, effort_limits=[1, 0]), "effort_limits must be finite and positive"),
+    (lambda: EffortPid(kp=[1], ki=[-1], kd=[0], k_ff=[0]), "ki must be finite and non-negative"),
+    (lambda: ComputedTorque(model=object(), kp=[1], kd=[1]), "needs a model"),
+])
+def test_bad_gains_are_rejected(build_bad, message):
+    with pytest.raises(InputError, match=message):
+        build_bad()
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered")
+def test_a_non_finite_torque_raises_and_leaves_the_state_as_it_was():
+    law = Ntsmc(k_sw=[1e308, 1e308], lambda_=[1, 1], gamma=GAMMA, mbar=[10, 10])
+    with pytest.raises(NonFiniteOutputError, match="non-finite torque"):
+        law.step([0, 0], [0, 0], [0.1, 0.1], [0, 0], [0, 0], 0.01)
+    # The failed step was not committed: the TDE memory is still empty.
+    assert law._velocity_prev is None
+    np.testing.assert_allclose(law._torque_prev, 0.0)
