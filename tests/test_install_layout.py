@@ -215,13 +215,14 @@ def test_config_yamls_installed():
     assert share == INSTALL / "rbfntsm_controller" / "share" / "rbfntsm_controller"
     installed = share / "config"
     assert installed.is_dir(), f"{installed} missing"
-    repo_yamls = sorted((REPO / "config").glob("*.yaml"))
+    repo_yamls = sorted((REPO / "config").rglob("*.yaml"))
     if not repo_yamls:
         pytest.skip("config/ has no *.yaml yet")
     for src in repo_yamls:
-        dst = installed / src.name
-        assert dst.is_file(), f"{src.name} not installed into {installed}"
-        assert dst.read_bytes() == src.read_bytes(), f"installed {src.name} differs from config/"
+        rel = src.relative_to(REPO / "config")
+        dst = installed / rel
+        assert dst.is_file(), f"config/{rel} not installed into {installed}"
+        assert dst.read_bytes() == src.read_bytes(), f"installed {rel} differs from config/{rel}"
 
 
 # --------------------------------------------------------------------------

@@ -6,12 +6,22 @@ from setuptools import find_packages, setup
 
 package_name = 'rbfntsm_controller'
 HERE = os.path.dirname(os.path.abspath(__file__))
-# The YAML configs are shared by the whole repo and live at <repo>/config.
-# colcon runs setup.py from this directory, so a relative path reaches them.
+# The YAML configs are shared by the whole repo and live at <repo>/config;
+# they are installed, sub-folders kept, into share/rbfntsm_controller/config.
+# colcon runs setup.py from this directory (or, with --symlink-install, from
+# build/rbfntsm_controller, at the same depth), so a relative path reaches them.
 CONFIG_DIR = os.path.join(HERE, '..', '..', '..', 'config')
-configs = sorted(
-    os.path.relpath(p, HERE) for p in glob.glob(os.path.join(CONFIG_DIR, '*.yaml'))
-)
+
+
+def config_data_files():
+    by_dir = {}
+    for path in sorted(glob.glob(os.path.join(CONFIG_DIR, '**', '*.yaml'), recursive=True)):
+        sub = os.path.relpath(os.path.dirname(path), CONFIG_DIR)
+        dest = os.path.normpath(os.path.join('share', package_name, 'config', sub))
+        by_dir.setdefault(dest, []).append(os.path.relpath(path, HERE))
+    by_dir.setdefault(os.path.join('share', package_name, 'config'), [])
+    return sorted(by_dir.items())
+
 
 setup(
     name=package_name,
@@ -20,8 +30,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', configs),
-    ],
+    ] + config_data_files(),
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='rbfntsm maintainers',
