@@ -31,8 +31,9 @@ def build(name, n, **overrides):
     if name == "stw":
         return SuperTwisting(alpha=ones, beta=2 * ones, **{**sliding, **overrides})
     if name == "rbfntsmstw":
-        return Rbfntsmstw(nodes1=[18] * n, nodes2=[25] * n, sigma1=0.2 * ones, sigma2=0.2 * ones,
-                          delta1=40 * ones, delta2=15 * ones, **{**sliding, **overrides})
+        networks = dict(nodes1=[18] * n, nodes2=[25] * n, sigma1=0.2 * ones, sigma2=0.2 * ones,
+                        delta1=40 * ones, delta2=15 * ones)
+        return Rbfntsmstw(**{**networks, **sliding, **overrides})
     if name == "tdc":
         return TimeDelayPd(kp=100 * ones, kd=20 * ones, mbar=2.0 * ones, **overrides)
     if name == "ctc":
@@ -102,12 +103,24 @@ def test_diagonal_centres_cover_only_equal_inputs():
     works while joints have similar S, as in the paper's experiment (same reference on
     both joints). The grid layout covers the square."""
     from rbfntsm_controller.laws.rbf import RbfBank
-    diagonal = RbfBank([25], np.array([0.2]), (-1.0, 1.0), "diagonal")
-    grid = RbfBank([25], np.array([0.2]), (-1.0, 1.0), "grid")
+    sigma = np.array([0.2])
+    diagonal = RbfBank([25], [25], sigma, sigma, (-1.0, 1.0), "diagonal")
+    grid = RbfBank([25], [25], sigma, sigma, (-1.0, 1.0), "grid")
     on, off = np.array([[0.5, 0.5]]), np.array([[0.5, -0.5]])
     assert diagonal.activations(on).max() > 0.9
     assert diagonal.activations(off).max() < 5e-3  # the nearest node, (0, 0), is 0.71 away
     assert grid.activations(off).max() > 0.9
+
+
+def test_networks_of_different_sizes_leave_unused_nodes_silent():
+    law = build("rbfntsmstw", 2, nodes1=[18, 15], nodes2=[25, 20])
+    for _ in range(20):
+        law.step([0, 0], [0, 0], [0.2, 0.1], [0.5, 0.3], [0, 0], 0.01)
+    weights1, weights2 = law.weights
+    assert weights1.shape == (2, 18) and weights2.shape == (2, 25)
+    np.testing.assert_array_equal(weights1[1, 15:], 0.0)
+    np.testing.assert_array_equal(weights2[1, 20:], 0.0)
+    assert np.all(weights1[1, :15] != 0) and np.all(weights2[1, :20] != 0)
 
 
 def test_rbfntsmstw_at_rest_with_zero_weights_does_not_move():

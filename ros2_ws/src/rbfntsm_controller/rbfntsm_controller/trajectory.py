@@ -122,17 +122,11 @@ def _segment_coefficients(p0: TrajectoryPoint, p1: TrajectoryPoint) -> np.ndarra
     return coefficients
 
 
-_VELOCITY_SCALE = np.arange(6.0)
-_ACCELERATION_SCALE = np.arange(6.0) * np.arange(-1.0, 5.0)
-
-
-def _evaluate(coefficients: np.ndarray, t: float) -> Reference:
-    """Position, velocity and acceleration of a segment polynomial at ``t``."""
-    powers = t ** np.array([0.0, 1.0, 2.0, 3.0, 4.0, 5.0])
-    position = powers @ coefficients
-    velocity = (_VELOCITY_SCALE[1:] * powers[:5]) @ coefficients[1:]
-    acceleration = (_ACCELERATION_SCALE[2:] * powers[:4]) @ coefficients[2:]
-    return Reference(position, velocity, acceleration)
+def _derivative_coefficients(coefficients: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Coefficients of the first (5, n) and second (4, n) derivatives."""
+    velocity = coefficients[1:] * np.arange(1.0, 6.0)[:, None]
+    acceleration = velocity[1:] * np.arange(1.0, 5.0)[:, None]
+    return velocity, acceleration
 
 
 class TrajectorySampler:
@@ -153,7 +147,12 @@ class TrajectorySampler:
                                              np.array(velocity, float),
                                              np.zeros(len(position)) if has_acc else None))
         self.points = tuple(points)
-        self._coefficients = [_segment_coefficients(p0, p1) for p0, p1 in zip(points, points[1:])]
+        self._segments = []
+        for p0, p1 in zip(points, points[1:]):
+            coefficients = _segment_coefficients(p0, p1)
+            self._segments.append((p0.time, p1.time, coefficients,
+                                   *_derivative_coefficients(coefficients)))
+        self._current = 0
         self.start_ns = trajectory.start_ns
         self.times = np.array([p.time for p in self.points])
         self.end_time = self.points[-1].time
@@ -169,9 +168,14 @@ class TrajectorySampler:
             return self._hold
         if t < 0:
             return self._before
-        index = int(np.searchsorted(self.times, t, side="right")) - 1
-        index = min(max(index, 0), len(self.points) - 2)
-        return _evaluate(self._coefficients[index], t - self.points[index].time)
+        start, end, position, velocity, acceleration = self._segments[self._current]
+        if not start <= t < end:  # time moves forward: the search is rarely needed
+            index = int(np.searchsorted(self.times, t, side="right")) - 1
+            self._current = min(max(index, 0), len(self._segments) - 1)
+            start, end, position, velocity, acceleration = self._segments[self._current]
+        dt = t - start
+        powers = np.array((1.0, dt, dt * dt, dt * dt * dt, dt * dt * dt * dt, dt ** 5))
+        return Reference(powers @ position, powers[:5] @ velocity, powers[:4] @ acceleration)
 
 
 def paper_reference(t: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

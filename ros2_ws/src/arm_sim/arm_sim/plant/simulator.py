@@ -124,10 +124,25 @@ class ArmSimulator:
         self.applied_effort = command
         steps = max(1, round(duration / self.substep))
         h = duration / steps
+        if self.integrator == "euler" and not (self.gravity_compensation or self.friction
+                                               or self.disturbance):
+            self._plain_euler(command, h, steps)
+            return
         advance = self._rk4 if self.integrator == "rk4" else self._euler
         for _ in range(steps):
             advance(command, h)
             self.time += h
+
+    def _plain_euler(self, command: np.ndarray, h: float, steps: int) -> None:
+        """``_euler`` without the torque terms that are off: the hot loop of the
+        offline experiment, kept free of attribute look-ups."""
+        model, data, aba, integrate = self.arm.model, self.arm.data, pin.aba, pin.integrate
+        position, velocity = self.position, self.velocity
+        for _ in range(steps):
+            velocity = velocity + h * aba(model, data, position, velocity, command)
+            position = integrate(model, position, h * velocity)
+        self.position, self.velocity = position, velocity
+        self.time += steps * h
 
     def _torque(self, command: np.ndarray, position: np.ndarray, velocity: np.ndarray
                 ) -> np.ndarray:

@@ -131,6 +131,8 @@ class ControlLaw(abc.ABC):
         else:
             self.effort_limits = check_positive_vector(effort_limits, self.n_joints,
                                                        "effort_limits")
+        self._limited = bool(np.isfinite(self.effort_limits).any())
+        self._unsaturated = np.zeros(self.n_joints, dtype=bool)
         self._zeros = np.zeros(self.n_joints)
         self._zero_norms = np.zeros((self.n_joints, 2))
         self.reset()
@@ -175,8 +177,11 @@ class ControlLaw(abc.ABC):
         if not np.isfinite(demand).all():
             raise NonFiniteOutputError(
                 f"{self.name} computed a non-finite torque {demand.tolist()}")
-        torque = np.clip(demand, -self.effort_limits, self.effort_limits)
-        saturated = torque != demand
+        if self._limited:
+            torque = np.minimum(np.maximum(demand, -self.effort_limits), self.effort_limits)
+            saturated = torque != demand
+        else:
+            torque, saturated = demand, self._unsaturated
         self._commit(torque)
         return LawOutput(torque, LawRecord(sliding, switching, tde, norms, demand, saturated))
 

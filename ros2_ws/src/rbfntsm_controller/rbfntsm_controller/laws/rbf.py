@@ -1,10 +1,14 @@
-"""Gaussian RBF networks, one pair per joint, evaluated for all joints at once.
+"""Gaussian RBF networks, a pair per joint, evaluated for all joints at once.
 
 Joint i's networks take ``X_i = (S_i, S_{i+1})`` (eq. 19); the paper is silent on
 the last joint, which here pairs with ``S_1`` (``input_pairing="wrap"``) or with
-itself (``"self"``). A node is ``h = exp(-||X - c||^2 / (2 sigma^2))`` with the
-squared distance of eq. (19). Networks of different sizes are padded to the
-largest and masked, so one NumPy expression serves every joint.
+itself (``"self"``, which also decouples the joints). A node is
+``h = exp(-||X - c||^2 / (2 sigma^2))`` with the squared distance of eq. (19).
+
+For speed, network 1 and network 2 of every joint are one (n, J1 + J2) array of
+nodes: columns ``[0, J1)`` are network 1, ``[J1, J1 + J2)`` network 2, where J1 and
+J2 are the largest sizes over the joints. A joint with fewer nodes has its unused
+columns' centres far away, so their activation underflows to exactly 0.
 """
 
 from __future__ import annotations
@@ -17,6 +21,9 @@ from ..errors import InputError
 
 CentreLayout = Literal["diagonal", "grid"]
 InputPairing = Literal["wrap", "self"]
+
+_UNUSED_CENTRE = 1e6
+"""Where unused nodes sit: exp(-(1e6)^2 / ...) is exactly 0.0 in float64."""
 
 
 def network_centres(nodes: int, low: float, high: float, layout: CentreLayout) -> np.ndarray:
@@ -38,44 +45,65 @@ def network_centres(nodes: int, low: float, high: float, layout: CentreLayout) -
         rows = int(np.ceil(nodes / columns))
         xs = np.linspace(low, high, columns)
         ys = np.linspace(low, high, rows) if rows > 1 else np.array([(low + high) / 2])
-        grid = np.array([(x, y) for y in ys for x in xs])
-        return grid[:nodes]
+        return np.array([(x, y) for y in ys for x in xs])[:nodes]
     raise InputError(f"centre layout must be 'diagonal' or 'grid', got {layout!r}")
 
 
+def node_counts(nodes: object, n_joints: int, name: str) -> list[int]:
+    """Check a per-joint list of node counts."""
+    values = np.asarray(nodes, dtype=float).ravel()
+    if values.size != n_joints or not np.all((values >= 1) & (values == np.round(values))):
+        raise InputError(f"{name} must be {n_joints} positive integers, got {nodes}")
+    return [int(v) for v in values]
+
+
 class RbfBank:
-    """The n networks of one kind (all "net 1" or all "net 2"), padded and masked.
+    """The 2n networks of a law: centres, spreads, and the column layout.
 
     Args:
-        nodes: nodes per joint, shape (n,) of positive ints.
-        sigma: spread per joint, shape (n,), positive.
+        nodes1, nodes2: nodes of network 1 / 2 per joint.
+        sigma1, sigma2: spreads per joint, shape (n,), positive.
         centre_range: (low, high) of the centres.
         layout: how the 2-D centres fill the square.
     """
 
-    def __init__(self, nodes: object, sigma: np.ndarray, centre_range: tuple[float, float],
+    def __init__(self, nodes1: list[int], nodes2: list[int], sigma1: np.ndarray,
+                 sigma2: np.ndarray, centre_range: tuple[float, float],
                  layout: CentreLayout) -> None:
-        counts = [int(c) for c in np.asarray(nodes).ravel()]
-        if any(c != n or c < 1 for c, n in zip(counts, np.asarray(nodes, float).ravel())):
-            raise InputError(f"node counts must be positive integers, got {nodes}")
-        size = max(counts)
-        self.centres = np.zeros((len(counts), size, 2))
-        self.mask = np.zeros((len(counts), size))
-        for joint, count in enumerate(counts):
-            self.centres[joint, :count] = network_centres(count, *centre_range, layout)
-            self.mask[joint, :count] = 1.0
-        self.inverse_two_sigma_squared = (1.0 / (2.0 * np.asarray(sigma) ** 2))[:, None]
+        n = len(nodes1)
+        self.size1, self.size2 = max(nodes1), max(nodes2)
+        width = self.size1 + self.size2
+        self.centres = np.full((n, width, 2), _UNUSED_CENTRE)
+        self.inverse_two_sigma_squared = np.empty((n, width))
+        self.used = np.zeros((n, width), dtype=bool)
+        for joint in range(n):
+            self.centres[joint, :nodes1[joint]] = network_centres(nodes1[joint], *centre_range, layout)
+            self.centres[joint, self.size1:self.size1 + nodes2[joint]] = network_centres(
+                nodes2[joint], *centre_range, layout)
+            self.used[joint, :nodes1[joint]] = True
+            self.used[joint, self.size1:self.size1 + nodes2[joint]] = True
+        self.inverse_two_sigma_squared[:, :self.size1] = (1.0 / (2.0 * sigma1 ** 2))[:, None]
+        self.inverse_two_sigma_squared[:, self.size1:] = (1.0 / (2.0 * sigma2 ** 2))[:, None]
+        self.network1 = np.zeros(width, dtype=bool)
+        self.network1[:self.size1] = True
+        self.split = np.array([0, self.size1])
 
     def activations(self, inputs: np.ndarray) -> np.ndarray:
-        """Gaussian activations h, shape (n, size), zero on padding; inputs (n, 2)."""
+        """Gaussian activations of every node, shape (n, J1 + J2); inputs (n, 2)."""
         offset = inputs[:, None, :] - self.centres
-        squared = offset[..., 0] ** 2 + offset[..., 1] ** 2
-        return np.exp(-squared * self.inverse_two_sigma_squared) * self.mask
+        squared = np.einsum("ijk,ijk->ij", offset, offset)
+        return np.exp(-squared * self.inverse_two_sigma_squared)
+
+    def split_norms(self, weights: np.ndarray) -> np.ndarray:
+        """Euclidean norm of each network's weights, shape (n, 2)."""
+        return np.sqrt(np.add.reduceat(weights * weights, self.split, axis=1))
 
 
-def network_inputs(sliding: np.ndarray, pairing: InputPairing) -> np.ndarray:
-    """``X_i = (S_i, S_{i+1})``, the last joint paired per ``pairing``; shape (n, 2)."""
-    partner = np.roll(sliding, -1)
+def input_index(n_joints: int, pairing: InputPairing) -> np.ndarray:
+    """Index array I with ``S[I] = X``: row i is ``(i, i + 1)``, the last row per pairing."""
+    if pairing not in ("wrap", "self"):
+        raise InputError(f"input_pairing must be 'wrap' or 'self', got {pairing!r}")
+    partner = np.roll(np.arange(n_joints), -1)
     if pairing == "self":
-        partner[-1] = sliding[-1]
-    return np.column_stack((sliding, partner))
+        partner[-1] = n_joints - 1
+    return np.column_stack((np.arange(n_joints), partner))

@@ -9,7 +9,8 @@ computed with the current weights)::
 
 ``|de|^(gamma-1)`` needs no division and is zero at ``de = 0``, where adaptation
 simply pauses: the paper's fallback to eq. (14) "to avoid a zero division" is not
-needed and not implemented.
+needed and not implemented. (With zero weights and ``de = 0`` exactly, ``u = 0``:
+the law starts learning once the reference or the arm moves.)
 
 Two options practitioners expect, both off by default to match the paper:
 ``leakage`` (sigma-modification, ``dW -= leakage W``, 1/s) against weight drift
@@ -23,7 +24,7 @@ import numpy as np
 
 from ..errors import InputError
 from .base import check_positive_vector
-from .rbf import CentreLayout, InputPairing, RbfBank, network_inputs
+from .rbf import CentreLayout, InputPairing, RbfBank, input_index, node_counts
 from .sliding import TerminalSlidingLaw
 from .tde import TimeDelayLaw
 
@@ -37,7 +38,7 @@ class Rbfntsmstw(TerminalSlidingLaw):
         delta1, delta2: adaptation gains per joint, shape (n,) (paper: 40, 0.4 / 15, 2).
         centre_range: (low, high) of the centres (paper: [-1, 1]).
         centre_layout: "diagonal" or "grid", see :func:`.rbf.network_centres`.
-        input_pairing: "wrap" (last joint with S_1) or "self".
+        input_pairing: "wrap" (last joint with S_1) or "self" (every joint with itself).
         leakage: sigma-modification rate, 1/s, >= 0 (0: off).
         weight_limit: bound on each weight vector's norm, > 0, or 0 for none.
         lambda_, gamma, mbar, acceleration_filter, effort_limits: see
@@ -53,72 +54,63 @@ class Rbfntsmstw(TerminalSlidingLaw):
                  input_pairing: InputPairing = "wrap",
                  leakage: float = 0.0, weight_limit: float = 0.0,
                  **common: object) -> None:
-        self._ready = False
+        self.bank = None
         super().__init__(**common)
         n = self.n_joints
-        self.delta1 = check_positive_vector(delta1, n, "delta1")
-        self.delta2 = check_positive_vector(delta2, n, "delta2")
-        for name, value in (("nodes1", nodes1), ("nodes2", nodes2)):
-            check_positive_vector(value, n, name)
-        if input_pairing not in ("wrap", "self"):
-            raise InputError(f"input_pairing must be 'wrap' or 'self', got {input_pairing!r}")
+        delta1 = check_positive_vector(delta1, n, "delta1")
+        delta2 = check_positive_vector(delta2, n, "delta2")
         if not (np.isfinite(leakage) and leakage >= 0):
             raise InputError(f"leakage must be >= 0 1/s, got {leakage}")
         if not (np.isfinite(weight_limit) and weight_limit >= 0):
             raise InputError(f"weight_limit must be >= 0 (0: none), got {weight_limit}")
         low, high = (float(v) for v in centre_range)
-        self.net1 = RbfBank(nodes1, check_positive_vector(sigma1, n, "sigma1"),
-                            (low, high), centre_layout)
-        self.net2 = RbfBank(nodes2, check_positive_vector(sigma2, n, "sigma2"),
-                            (low, high), centre_layout)
+        self.bank = RbfBank(node_counts(nodes1, n, "nodes1"), node_counts(nodes2, n, "nodes2"),
+                            check_positive_vector(sigma1, n, "sigma1"),
+                            check_positive_vector(sigma2, n, "sigma2"), (low, high),
+                            centre_layout)
+        self._input_index = input_index(n, input_pairing)
         self.input_pairing = input_pairing
         self.leakage = float(leakage)
         self.weight_limit = float(weight_limit)
-        self._adaptation_scale = self.gamma / self.lambda_
-        self._ready = True
+        # gamma delta / lambda per node column (delta1 on network 1, delta2 on network 2)
+        self._adaptation_gain = np.where(self.bank.network1, delta1[:, None], delta2[:, None]) \
+            * (self.gamma / self.lambda_)[:, None] * self.bank.used
         self.reset()
 
     @property
     def weights(self) -> tuple[np.ndarray, np.ndarray]:
-        """Current weights (W1, W2), shapes (n, nodes1 max) and (n, nodes2 max), zero-padded."""
-        return self._weights1.copy(), self._weights2.copy()
+        """Current weights (W1, W2), shapes (n, max nodes1) and (n, max nodes2), zero-padded."""
+        size1 = self.bank.size1
+        return self._weights[:, :size1].copy(), self._weights[:, size1:].copy()
 
     def _reset_law_state(self) -> None:
-        if not self._ready:
+        if self.bank is None:  # called by the base constructor, before the bank exists
             return
-        self._weights1 = np.zeros(self.net1.mask.shape)
-        self._weights2 = np.zeros(self.net2.mask.shape)
-        self._pending = (self._weights1, self._weights2)
+        self._weights = np.zeros(self.bank.used.shape)
+        self._pending_weights = self._weights
 
     def _robust_term(self, sliding, error_rate, period):
-        inputs = network_inputs(sliding, self.input_pairing)
-        h1 = self.net1.activations(inputs)
-        h2 = self.net2.activations(inputs)
+        activations = self.bank.activations(sliding[self._input_index])
         root = np.sqrt(np.abs(sliding))
-        switching = root * (self._weights1 * h1).sum(axis=1) + (self._weights2 * h2).sum(axis=1)
-
-        rate = (self._adaptation_scale * np.abs(error_rate) ** (self.gamma - 1.0) * sliding
-                * period)[:, None]
-        weights1 = self._weights1 + (self.delta1[:, None] * rate) * root[:, None] * h1
-        weights2 = self._weights2 + (self.delta2[:, None] * rate) * h2
+        # sqrt|S| multiplies network 1's columns (eq. 15 and eq. 27 alike)
+        shaped = np.where(self.bank.network1, root[:, None], 1.0) * activations
+        switching = np.einsum("ij,ij->i", self._weights, shaped)
+        rate = np.abs(error_rate) ** (self.gamma - 1.0) * sliding * period
+        weights = self._weights + self._adaptation_gain * rate[:, None] * shaped
         if self.leakage > 0.0:
-            weights1 -= self.leakage * period * self._weights1
-            weights2 -= self.leakage * period * self._weights2
-        norms = np.column_stack((np.linalg.norm(weights1, axis=1),
-                                 np.linalg.norm(weights2, axis=1)))
+            weights -= self.leakage * period * self._weights
+        norms = self.bank.split_norms(weights)
         if self.weight_limit > 0.0:
             scale = np.minimum(1.0, self.weight_limit / np.maximum(norms, 1e-300))
-            weights1 = weights1 * scale[:, :1]
-            weights2 = weights2 * scale[:, 1:]
+            weights = weights * np.where(self.bank.network1, scale[:, :1], scale[:, 1:])
             norms = norms * scale
-        self._pending = (weights1, weights2)
+        self._pending_weights = weights
         return switching, norms
 
     def _commit_law_state(self) -> None:
-        self._weights1, self._weights2 = self._pending
+        self._weights = self._pending_weights
 
     def take_memory(self, other: TimeDelayLaw) -> None:
         super().take_memory(other)
-        if (isinstance(other, Rbfntsmstw) and other._weights1.shape == self._weights1.shape
-                and other._weights2.shape == self._weights2.shape):
-            self._weights1, self._weights2 = other._weights1, other._weights2
+        if isinstance(other, Rbfntsmstw) and other._weights.shape == self._weights.shape:
+            self._weights = other._weights

@@ -1,0 +1,115 @@
+"""Per-step time of each law and the offline experiment's real-time factor.
+
+    ./scripts/setup.sh && source scripts/env.sh && python benchmarks/bench_laws.py
+
+Prints the median and 99th percentile of one ``law.step`` for 2, 6 and 7 joints
+(with inputs that keep the state moving), one ``ControllerCore.update`` (law +
+trajectory sampling, what the node's callback does) and the time of the 10 s paper
+experiment for each law. Aims: RBFNTSMSTW step <= 25 us median for 2 joints and
+<= 50 us for 7; the experiment >= 100x faster than real time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+
+from arm_sim.experiment import load_experiment, run_offline
+from rbfntsm_controller.core import ControllerCore
+from rbfntsm_controller.params import LAW_NAMES, from_parameters
+from rbfntsm_controller.trajectory import paper_trajectory
+
+CONFIG = Path(__file__).resolve().parents[1] / "config" / "paper_2dof_stable.yaml"
+OFFLINE_LAWS = LAW_NAMES
+
+
+class UnitModel:
+    """A constant-inertia model so that ctc can be timed without Pinocchio."""
+
+    def __init__(self, n):
+        self.inertia = np.eye(n)
+        self.zeros = np.zeros(n)
+
+    def mass_matrix(self, q):
+        return self.inertia
+
+    def nonlinear_effects(self, q, dq):
+        return self.zeros
+
+
+def parameters(n: int, law: str):
+    ones = [1.0] * n
+    return from_parameters({
+        "law": law, "joints": [f"j{i}" for i in range(n)], "lambda": [1.5] * n,
+        "mbar": [2.0] * n, "ntsmc.k_sw": [3.0] * n, "stw.alpha": ones, "stw.beta": [2.0] * n,
+        "rbfntsmstw.nodes1": [18] * n, "rbfntsmstw.nodes2": [25] * n,
+        "rbfntsmstw.sigma1": [0.2] * n, "rbfntsmstw.sigma2": [0.2] * n,
+        "rbfntsmstw.delta1": [40.0] * n, "rbfntsmstw.delta2": [15.0] * n,
+        "tdc.kp": [100.0] * n, "tdc.kd": [20.0] * n, "ctc.kp": [100.0] * n, "ctc.kd": [20.0] * n,
+        "pid.kp": [100.0] * n, "pid.ki": ones, "pid.kd": [10.0] * n, "pid.k_ff": ones})
+
+
+def time_steps(call, steps: int) -> np.ndarray:
+    durations = np.empty(steps)
+    clock = time.perf_counter_ns
+    for k in range(steps):
+        start = clock()
+        call(k)
+        durations[k] = clock() - start
+    return durations * 1e-3  # us
+
+
+def bench_law(law_name: str, n: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
+    params = parameters(n, law_name)
+    core = ControllerCore(params, model=UnitModel(n))
+    law = core.law
+    rng = np.random.default_rng(0)
+    inputs = rng.normal(scale=0.1, size=(steps, 5, n))
+
+    def law_step(k):
+        q, dq, q_d, dq_d, ddq_d = inputs[k]
+        law.step(q, dq, q_d, dq_d, ddq_d, 0.01)
+
+    law_times = time_steps(law_step, steps)
+    core.set_trajectory(paper_trajectory(params.joints), now_ns=0)
+
+    def core_update(k):
+        core.update(k * 10_000_000, inputs[k, 0], inputs[k, 1])
+
+    return law_times, time_steps(core_update, steps)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--steps", type=int, default=5000)
+    args = parser.parse_args()
+    print(f"machine: {platform.processor() or platform.machine()}, Python "
+          f"{platform.python_version()}, NumPy {np.__version__}, {platform.system()}")
+    print(f"\nper-step time, us (median / p99 over {args.steps} steps)")
+    print(f"{'law':<11} {'n':>2} {'law.step':>18} {'core.update':>18}")
+    for law_name in LAW_NAMES:
+        for n in (2, 6, 7):
+            law_times, core_times = bench_law(law_name, n, args.steps)
+            print(f"{law_name:<11} {n:>2} {np.median(law_times):>9.1f} /{np.percentile(law_times, 99):>7.1f}"
+                  f" {np.median(core_times):>9.1f} /{np.percentile(core_times, 99):>7.1f}")
+    experiment = load_experiment(CONFIG)
+    print(f"\noffline paper experiment ({CONFIG.name}, 10 s at 100 Hz, physics substep "
+          f"{experiment.plant['physics_substep'] * 1e3:g} ms, {experiment.plant['integrator']})")
+    print(f"{'law':<11} {'wall s':>8} {'x real time':>12}")
+    for law_name in OFFLINE_LAWS:
+        run_offline(experiment, law=law_name, duration=0.5)  # warm up
+        best = np.inf
+        for _ in range(3):
+            start = time.perf_counter()
+            run = run_offline(experiment, law=law_name)
+            best = min(best, time.perf_counter() - start)
+        simulated = len(run.times) * experiment.period_ns * 1e-9
+        print(f"{law_name:<11} {best:>8.3f} {simulated / best:>12.0f}")
+
+
+if __name__ == "__main__":
+    main()
