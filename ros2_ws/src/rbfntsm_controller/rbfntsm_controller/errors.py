@@ -23,3 +23,7 @@ class NonFiniteOutputError(RbfntsmError, ArithmeticError):
 
 class TrajectoryError(RbfntsmError, ValueError):
     """A joint trajectory is rejected (joint_trajectory_controller semantics)."""
+
+
+class BagError(RbfntsmError):
+    """A rosbag2 bag cannot be created, written, opened or decoded."""
