@@ -35,10 +35,10 @@ rbfntsm_controller:
     ctc:
       kp: [100.0, 100.0]
       kd: [20.0, 20.0]
-    pid:
-      kp: [2000.0, 800.0]
-      ki: [500.0, 200.0]
-      kd: [300.0, 100.0]
+    pid:                       # found by a grid search on the stable config (docs/control-law.md)
+      kp: [1000.0, 1000.0]
+      ki: [200.0, 200.0]
+      kd: [20.0, 20.0]
       k_ff: [0.0, 0.0]
 
 plant_node:
