@@ -22,6 +22,9 @@ def plot_time_histories(runs: Sequence[Run], path: Path) -> Path:
     plt = _pyplot()
     n = len(runs[0].joints)
     figure, axes = plt.subplots(3, n, figsize=(5.5 * n, 9), sharex=True, squeeze=False)
+    colours = {run.law: f"C{i}" for i, run in enumerate(runs)}
+    # The most chattering commands go underneath, faded, so smooth ones stay visible.
+    by_variation = sorted(runs, key=lambda run: -np.abs(np.diff(run.effort, axis=0)).sum())
     for j, joint in enumerate(runs[0].joints):
         reference_drawn = False
         for run in runs:
@@ -29,9 +32,11 @@ def plot_time_histories(runs: Sequence[Run], path: Path) -> Path:
                 axes[0, j].plot(run.times, run.reference[:, j], "k--", lw=1.2, label="reference")
                 reference_drawn = True
             label = run.law + (" (diverged)" if run.diverged_at is not None else "")
-            axes[0, j].plot(run.times, run.position[:, j], lw=1, label=label)
-            axes[1, j].plot(run.times, run.error[:, j], lw=1, label=label)
-            axes[2, j].plot(run.times, run.effort[:, j], lw=0.8, label=label)
+            axes[0, j].plot(run.times, run.position[:, j], lw=1, label=label, color=colours[run.law])
+            axes[1, j].plot(run.times, run.error[:, j], lw=1, label=label, color=colours[run.law])
+        for rank, run in enumerate(by_variation):
+            axes[2, j].plot(run.times, run.effort[:, j], lw=0.8, color=colours[run.law],
+                            alpha=0.45 if rank == 0 and len(runs) > 1 else 1.0)
         axes[0, j].set_title(joint)
         axes[0, j].set_ylabel("position (rad)")
         axes[1, j].set_ylabel("error q_d - q (rad)")
