@@ -42,6 +42,15 @@ PLANT_SCHEMA: tuple[ParameterSpec, ...] = (
     ParameterSpec("lockstep", "bool", False,
                   "step only once the command for the last published state has arrived"),
     ParameterSpec("publish_clock", "bool", False, "publish /clock (sim time)"),
+    ParameterSpec("wait_for_subscribers", "integer", 1,
+                  "lockstep: publish the first state once /joint_states has this many "
+                  "subscribers (controller, recorder, ...)"),
+    ParameterSpec("lockstep_watchdog", "double", 1.0,
+                  "lockstep: republish the current state when no command arrived for this "
+                  "long (wall clock), s"),
+    ParameterSpec("stop_after", "double", 0.0,
+                  "exit once the command for the last state before this simulated time is "
+                  "applied, s (0: never)"),
 )
 
 
@@ -54,6 +63,12 @@ def plant_settings(parameters: Mapping[str, Any]) -> dict[str, Any]:
         raise PlantError(f"'physics_substep' must be > 0 s, got {values['physics_substep']}")
     if values["physics_substep"] > 1.0 / values["rate"] + 1e-12:
         raise PlantError("'physics_substep' must not exceed the control period 1/rate")
+    if values["wait_for_subscribers"] < 0:
+        raise PlantError(f"'wait_for_subscribers' must be >= 0, got {values['wait_for_subscribers']}")
+    if not values["lockstep_watchdog"] > 0:
+        raise PlantError(f"'lockstep_watchdog' must be > 0 s, got {values['lockstep_watchdog']}")
+    if not values["stop_after"] >= 0:
+        raise PlantError(f"'stop_after' must be >= 0 s (0: never), got {values['stop_after']}")
     return values
 
 

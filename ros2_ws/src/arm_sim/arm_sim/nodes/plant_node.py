@@ -1,0 +1,294 @@
+"""``plant_node``: the simulated arm behind the ros2_control topics a real driver exposes.
+
+Publishes ``/joint_states`` (sensor_msgs/JointState, effort = the applied torque) and
+applies ``/effort_controller/commands`` (std_msgs/Float64MultiArray, ``data[i]`` for
+the i-th name of ``joints``), holding the last command between steps.
+
+Two ways to advance time:
+
+- wall clock (default): a timer at ``rate`` on the node clock; each tick steps the
+  physics by exactly 1/rate (deterministic physics whatever the timer's jitter) and
+  publishes the state stamped with the node clock. No command for
+  ``command_timeout`` -> zero effort, as a driver would.
+- lockstep (``lockstep: true``): the plant is the time source. It publishes state k
+  stamped k * period (integer ns, as ``run_offline``), waits for the one command the
+  controller sends in answer, steps by the period and publishes state k + 1. A run
+  is deterministic and as fast as the middleware allows.
+
+``publish_clock: true`` publishes ``/clock`` with the simulation time (and stamps
+states with it). ``stop_after`` ends the node (exit 0) after the command for the
+last state before that simulated time has been applied.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from rbfntsm_controller.conversions import ns_to_stamp_fields
+from rbfntsm_controller.errors import RbfntsmError
+
+from ..plant.config import PLANT_NODE_NAME, PLANT_SCHEMA, build_plant, plant_settings
+from ..plant.simulator import Measurement
+
+JOINT_STATES_TOPIC = "/joint_states"
+COMMAND_TOPIC = "/effort_controller/commands"
+CLOCK_TOPIC = "/clock"
+
+THROTTLE_S = 1.0
+"""At most one error line per second for a stream of bad commands."""
+START_POLL_S = 0.01
+"""How often lockstep checks for its subscribers before the first state (wall clock)."""
+SPIN_SLICE_S = 1.0
+"""Longest single executor wait (see main())."""
+DIVERGED_EXIT_CODE = 3
+"""Exit status when the simulated arm diverged (a result of the run, not a crash)."""
+
+
+def declare_schema(node: Node) -> dict[str, Any]:
+    """Declare every PLANT_SCHEMA parameter and return the flat values given to the node.
+
+    Dynamically typed, so a YAML that works offline (``rate: 100`` for a double) works
+    here too: :func:`plant_settings` converts and checks them, exactly as
+    ``load_experiment`` does. Read-only: they are read once, at start.
+    """
+    given: dict[str, Any] = {}
+    for spec in PLANT_SCHEMA:
+        descriptor = ParameterDescriptor(description=f"{spec.description} [{spec.kind}]",
+                                         dynamic_typing=True, read_only=True)
+        value = node.declare_parameter(spec.name, spec.default, descriptor).value
+        # An empty YAML list arrives as "not set" (None): the default is meant.
+        if value is not None:
+            given[spec.name] = list(value) if isinstance(value, (list, tuple)) or hasattr(
+                value, "typecode") else value
+    return given
+
+
+class PlantNode(Node):
+    """The simulated arm as a ROS 2 node (see the module docstring)."""
+
+    def __init__(self) -> None:
+        super().__init__(PLANT_NODE_NAME)
+        settings = plant_settings(declare_schema(self))
+        self.simulator = build_plant(settings)
+        arm = self.simulator.arm
+        self.joint_names = arm.joint_names
+        # data[i] of a command is for joints[i]; the model keeps URDF order.
+        command_joints = tuple(settings["joints"]) or arm.joint_names
+        self._command_index = np.array([arm.joint_names.index(j) for j in command_joints])
+        self.period_ns = round(1e9 / settings["rate"])
+        self.lockstep: bool = settings["lockstep"]
+        # The plant is the time source when it publishes /clock or runs in lockstep:
+        # stamps are then k * period exactly, and its timers must not wait for sim time.
+        self.sim_time_source: bool = self.lockstep or settings["publish_clock"]
+        self.command_timeout_ns = round(settings["command_timeout"] * 1e9)
+        self.watchdog_ns = round(settings["lockstep_watchdog"] * 1e9)
+        self.wait_for_subscribers: int = settings["wait_for_subscribers"]
+        # States 0 .. last_state - 1 are published, as run_offline's end_ns // period_ns.
+        stop_ns = round(settings["stop_after"] * 1e9)
+        self.last_state: int | None = stop_ns // self.period_ns if stop_ns > 0 else None
+        self.finished = Future()
+        """Done with main()'s exit code: 0 at stop_after, DIVERGED_EXIT_CODE."""
+
+        n = arm.n_joints
+        self._command = np.zeros(n)  # held between steps, model order
+        self._command_wall_ns: int | None = None  # when the held command arrived
+        self._timed_out = False
+        self._clamping = False
+        self._k = 0  # index of the state published last (or to publish next, before start)
+        self._started = False
+        self._measurement: Measurement | None = None
+        self._last_publish_mono_ns = 0
+        self._answered = False
+
+        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self._state_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, reliable)
+        self._clock_pub = (self.create_publisher(ClockMsg, CLOCK_TOPIC, QoSProfile(depth=1))
+                           if settings["publish_clock"] else None)
+        self._command_sub = self.create_subscription(Float64MultiArray, COMMAND_TOPIC,
+                                                     self._on_command, reliable)
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        if self.lockstep:
+            # Wall-clock (steady) timer: polls for subscribers before the start, then
+            # is the watchdog that republishes a state nobody answered.
+            self._timer = self.create_timer(START_POLL_S, self._on_lockstep_timer,
+                                            clock=self._steady)
+        else:
+            self._timer = self.create_timer(self.period_ns * 1e-9, self._on_tick,
+                                            clock=self._steady if self.sim_time_source else None)
+            self._timer_clock = self._steady if self.sim_time_source else self.get_clock()
+        mode = "lockstep" if self.lockstep else "wall clock"
+        self.get_logger().info(
+            f"{arm.name}: {n} joints {list(self.joint_names)}, commands for "
+            f"{list(command_joints)}, {settings['rate']:g} Hz, {mode}"
+            + (f", stops at {settings['stop_after']:g} s" if self.last_state is not None else ""))
+
+    # -- commands ------------------------------------------------------------------------
+
+    def _on_command(self, msg: Float64MultiArray) -> None:
+        data = np.asarray(msg.data, dtype=float)
+        if data.shape != self._command_index.shape:
+            self.get_logger().error(
+                f"command dropped: {data.size} values for {self._command_index.size} joints "
+                f"(data[i] is for joints[i]); keeping the previous command",
+                throttle_duration_sec=THROTTLE_S)
+            return
+        if not np.isfinite(data).all():
+            self.get_logger().error(
+                f"command dropped: non-finite values {data.tolist()}; keeping the previous command",
+                throttle_duration_sec=THROTTLE_S)
+            return
+        command = np.zeros_like(self._command)
+        command[self._command_index] = data
+        clamped = self.simulator.clamp(command)
+        saturated = not np.array_equal(clamped, command)
+        if saturated and not self._clamping:
+            self.get_logger().warning(
+                f"clamping the command {command.tolist()} to the effort limits "
+                f"{self.simulator.arm.effort_limits.tolist()} N m")
+        self._clamping = saturated
+        if self.lockstep:
+            self._on_lockstep_command(clamped)
+            return
+        self._command = clamped
+        self._command_wall_ns = self._timer_clock.now().nanoseconds
+        if self._timed_out:
+            self._timed_out = False
+            self.get_logger().info("commands are back: applying them again")
+
+    def _on_lockstep_command(self, command: np.ndarray) -> None:
+        # The answer to state k is the first command handled after state k was
+        # published; one that came before (a zero at the controller's start-up, say)
+        # or a second one must not drive the plant. A republished state is not a new
+        # one: the controller skips its duplicate stamp and the first answer counts.
+        if not self._started or self._answered:
+            self.get_logger().debug("lockstep: command ignored, not an answer to the last state")
+            return
+        self._answered = True
+        self._command = command
+        self._advance()
+        if self.finished.done():
+            return
+        self._publish_state()
+
+    # -- time ----------------------------------------------------------------------------
+
+    def _on_tick(self) -> None:
+        """Wall clock: step by exactly one period under the held command, publish."""
+        if self._started:
+            self._apply_timeout()
+            self._advance()
+            if self.finished.done():
+                return
+        self._started = True
+        self._publish_state()
+
+    def _apply_timeout(self) -> None:
+        if self.command_timeout_ns <= 0 or self._command_wall_ns is None or self._timed_out:
+            return
+        silent_ns = self._timer_clock.now().nanoseconds - self._command_wall_ns
+        if silent_ns > self.command_timeout_ns:
+            self._timed_out = True
+            self._command = np.zeros_like(self._command)
+            self.get_logger().warning(f"no command for {silent_ns * 1e-9:.3g} s: applying zero "
+                                      "effort, as a driver would")
+
+    def _on_lockstep_timer(self) -> None:
+        now = self._steady.now().nanoseconds
+        if not self._started:
+            subscribers = self._state_pub.get_subscription_count()
+            commanders = self._command_sub.get_publisher_count()
+            # Both directions matched, so neither state 0 nor its answer is lost.
+            if subscribers >= self.wait_for_subscribers and (commanders > 0 or
+                                                             self.wait_for_subscribers == 0):
+                self._started = True
+                self.get_logger().info(f"lockstep start: {subscribers} joint state "
+                                       f"subscriber(s), {commanders} command publisher(s)")
+                self._publish_state()
+            return
+        if not self._answered and now - self._last_publish_mono_ns > self.watchdog_ns:
+            self.get_logger().warning(
+                f"lockstep: no command for state {self._k} (t = {self._sim_ns() * 1e-9:.3f} s) "
+                f"within {self.watchdog_ns * 1e-9:g} s: publishing it again",
+                throttle_duration_sec=THROTTLE_S)
+            self._publish_state(again=True)
+
+    def _sim_ns(self) -> int:
+        return self._k * self.period_ns
+
+    def _advance(self) -> None:
+        """Apply the held command for one period; finish after the last state."""
+        self.simulator.step(self._command, self.period_ns * 1e-9)
+        self._k += 1
+        if not self.simulator.is_finite():
+            # Nothing downstream can use NaN states: stop, as a driver faults.
+            self.get_logger().fatal(f"the arm diverged (non-finite state) at "
+                                    f"t = {self._sim_ns() * 1e-9:.3f} s: stopping")
+            self._timer.cancel()
+            self.finished.set_result(DIVERGED_EXIT_CODE)
+        elif self.last_state is not None and self._k >= self.last_state:
+            self.get_logger().info(f"stop_after reached: {self._k} states in "
+                                   f"{self._sim_ns() * 1e-9:.3f} s of simulated time")
+            self._timer.cancel()
+            self.finished.set_result(0)
+
+    def _publish_state(self, again: bool = False) -> None:
+        if not again:
+            self._measurement = self.simulator.measure()
+            self._answered = False
+        measured = self._measurement
+        msg = JointState()
+        if self.sim_time_source:
+            msg.header.stamp.sec, msg.header.stamp.nanosec = ns_to_stamp_fields(self._sim_ns())
+            if self._clock_pub is not None:
+                clock = ClockMsg()
+                clock.clock = msg.header.stamp
+                self._clock_pub.publish(clock)
+        else:
+            msg.header.stamp = self.get_clock().now().to_msg()
+        msg.name = list(self.joint_names)
+        msg.position = measured.position.tolist()
+        msg.velocity = measured.velocity.tolist()
+        msg.effort = measured.effort.tolist()
+        self._last_publish_mono_ns = self._steady.now().nanoseconds
+        self._state_pub.publish(msg)
+
+
+def main(args: list[str] | None = None) -> int:
+    rclpy.init(args=args)
+    node: PlantNode | None = None
+    try:
+        node = PlantNode()
+        executor = EventsExecutor()
+        executor.add_node(node)
+        # Bounded waits: in this rclpy (7.1.6) the EventsExecutor never runs a timer
+        # while waiting without a timeout (spin(), spin_once() and
+        # spin_until_future_complete() with timeout None hang).
+        while rclpy.ok() and not node.finished.done():
+            executor.spin_until_future_complete(node.finished, timeout_sec=SPIN_SLICE_S)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except RbfntsmError as exc:
+        rclpy.logging.get_logger(PLANT_NODE_NAME).fatal(f"cannot start: {exc}")
+        return 1
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return node.finished.result() if node.finished.done() else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
