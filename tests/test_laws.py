@@ -301,3 +301,17 @@ def test_a_non_finite_torque_raises_and_leaves_the_state_as_it_was():
     # The failed step was not committed: the TDE memory is still empty.
     assert law._velocity_prev is None
     np.testing.assert_allclose(law._torque_prev, 0.0)
+
+
+def test_the_laws_surface_and_equivalent_term_are_the_documented_ones():
+    """The hot path inlines powers.sliding_variable and powers.equivalent_term."""
+    from rbfntsm_controller.laws import equivalent_term, sliding_variable
+    law = build("ntsmc", 3)
+    q, dq = np.array([0.1, -0.2, 0.3]), np.array([0.4, -0.5, 0.0])
+    q_d, dq_d = np.array([-0.3, 0.2, 0.1]), np.array([0.2, 0.1, -0.6])
+    out = law.step(q, dq, q_d, dq_d, np.zeros(3), 0.01)
+    lambda_ = np.full(3, 1.5)
+    sliding = sliding_variable(q_d - q, dq_d - dq, lambda_, GAMMA)
+    np.testing.assert_allclose(out.record.sliding_variable, sliding, rtol=1e-14)
+    expected = 2.0 * (equivalent_term(dq_d - dq, lambda_, GAMMA) + 3.0 * np.sign(sliding))
+    np.testing.assert_allclose(out.torque, expected, rtol=1e-14)

@@ -89,13 +89,12 @@ class Rbfntsmstw(TerminalSlidingLaw):
         self._weights = np.zeros(self.bank.used.shape)
         self._pending_weights = self._weights
 
-    def _robust_term(self, sliding, error_rate, period):
-        activations = self.bank.activations(sliding[self._input_index])
-        root = np.sqrt(np.abs(sliding))
+    def _robust_term(self, sliding, error_rate_magnitude, period):
+        shaped = self.bank.activations(sliding[self._input_index])
         # sqrt|S| multiplies network 1's columns (eq. 15 and eq. 27 alike)
-        shaped = np.where(self.bank.network1, root[:, None], 1.0) * activations
+        shaped[:, :self.bank.size1] *= np.sqrt(np.abs(sliding))[:, None]
         switching = np.einsum("ij,ij->i", self._weights, shaped)
-        rate = np.abs(error_rate) ** (self.gamma - 1.0) * sliding * period
+        rate = error_rate_magnitude ** (self.gamma - 1.0) * sliding * period
         weights = self._weights + self._adaptation_gain * rate[:, None] * shaped
         if self.leakage > 0.0:
             weights -= self.leakage * period * self._weights

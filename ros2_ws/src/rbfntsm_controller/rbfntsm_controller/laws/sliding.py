@@ -18,7 +18,7 @@ import abc
 import numpy as np
 
 from .base import check_gamma, check_positive_vector, first_joint_vector
-from .powers import equivalent_term, sig, sliding_variable
+from .powers import sig
 from .tde import TimeDelayLaw
 
 
@@ -35,19 +35,24 @@ class TerminalSlidingLaw(TimeDelayLaw):
                  acceleration_filter: float = 0.0, effort_limits: object = None) -> None:
         self.lambda_ = first_joint_vector(lambda_, "lambda")
         self.gamma = check_gamma(gamma)
+        self._equivalent_gain = self.lambda_ / self.gamma
         super().__init__(self.lambda_.size, mbar=mbar, acceleration_filter=acceleration_filter,
                          effort_limits=effort_limits)
 
     def _acceleration_term(self, error, error_rate, period):
-        sliding = sliding_variable(error, error_rate, self.lambda_, self.gamma)
-        switching, norms = self._robust_term(sliding, error_rate, period)
-        acceleration = equivalent_term(error_rate, self.lambda_, self.gamma) + switching
+        # sliding_variable() and equivalent_term() inlined, sharing sign and |de|:
+        # this runs at every control step.
+        sign = np.sign(error_rate)
+        magnitude = np.abs(error_rate)
+        sliding = error + sign * magnitude ** self.gamma / self.lambda_
+        switching, norms = self._robust_term(sliding, magnitude, period)
+        acceleration = self._equivalent_gain * sign * magnitude ** (2.0 - self.gamma) + switching
         return acceleration, sliding, switching, norms
 
     @abc.abstractmethod
-    def _robust_term(self, sliding: np.ndarray, error_rate: np.ndarray, period: float
-                     ) -> tuple[np.ndarray, np.ndarray]:
-        """Return (u in rad/s^2, RBF weight norms (n, 2))."""
+    def _robust_term(self, sliding: np.ndarray, error_rate_magnitude: np.ndarray,
+                     period: float) -> tuple[np.ndarray, np.ndarray]:
+        """Return (u in rad/s^2, RBF weight norms (n, 2)) from S and |de|."""
 
 
 class Ntsmc(TerminalSlidingLaw):
@@ -66,7 +71,7 @@ class Ntsmc(TerminalSlidingLaw):
     def _reset_law_state(self) -> None:
         pass
 
-    def _robust_term(self, sliding, error_rate, period):
+    def _robust_term(self, sliding, error_rate_magnitude, period):
         return self.k_sw * np.sign(sliding), self._zero_norms
 
 
@@ -93,7 +98,7 @@ class SuperTwisting(TerminalSlidingLaw):
         self._sign_integral = np.zeros(self.n_joints)
         self._pending_integral = self._sign_integral
 
-    def _robust_term(self, sliding, error_rate, period):
+    def _robust_term(self, sliding, error_rate_magnitude, period):
         self._pending_integral = self._sign_integral + np.sign(sliding) * period
         switching = self.beta * sig(sliding, 0.5) + self.alpha * self._pending_integral
         return switching, self._zero_norms

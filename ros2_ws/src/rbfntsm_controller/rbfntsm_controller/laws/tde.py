@@ -66,7 +66,7 @@ class TimeDelayLaw(ControlLaw):
         self._pending_acceleration = acceleration
         return self._torque_prev - self.mbar @ acceleration
 
-    def _compute(self, q, dq, q_d, dq_d, ddq_d, period):
+    def _compute(self, q, dq, q_d, dq_d, ddq_d, period):  # the control step's hot path
         tde = self._tde_estimate(dq, period)
         acceleration, sliding, switching, norms = self._acceleration_term(
             q_d - q, dq_d - dq, period)
