@@ -1,0 +1,71 @@
+"""``rbfntsm-report``: the criteria of recorded runs, from their bags.
+
+    rbfntsm-report results/closed_loop/ntsmc/bag results/closed_loop/rbfntsmstw/bag --out DIR
+
+Reads each bag's ``/rbfntsm_controller/controller_state`` and prints the table of
+``rbfntsm-experiment`` (IAE, IATorque, total variation, max and final |e| per law
+and joint); ``--json`` prints ``{"results": {law: {...}}}``, the same document;
+``--out`` writes the same figures and results.json. Exit status: 0, or 2 for a
+path that is not a bag or a bag without controller state.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from ..analysis.bag_runs import run_from_bag
+from ..analysis.figures import write_figures
+from ..analysis.runs import Run, format_table, results_document
+from ..errors import RbfntsmError
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="rbfntsm-report", description=__doc__.split("\n")[0])
+    parser.add_argument("bags", nargs="+", type=Path, metavar="BAG",
+                        help="rosbag2 directory (or .mcap/.db3 file) with controller state")
+    parser.add_argument("--out", type=Path, help="directory for figures and results.json")
+    parser.add_argument("--json", action="store_true", help="print JSON instead of the table")
+    return parser.parse_args(argv)
+
+
+def label_runs(runs: list[Run], paths: list[Path]) -> list[Run]:
+    """Runs keyed by law in the results; the same law twice gets the bag's name added."""
+    laws = [run.law for run in runs]
+    labelled = []
+    for run, path in zip(runs, paths):
+        if laws.count(run.law) > 1:
+            name = path.parent.name if path.name == "bag" else path.name
+            run = run._replace(law=f"{run.law}@{name}")
+        labelled.append(run)
+    return labelled
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    runs = []
+    try:
+        for path in args.bags:
+            run = run_from_bag(path)
+            span = f"{run.times[0]:.2f}..{run.times[-1]:.2f} s" if len(run.times) else "empty"
+            print(f"{path}: {run.law}, {len(run.times)} steps, {span}"
+                  + (f" -- DIVERGED at {run.diverged_at:.3f} s" if run.diverged_at is not None
+                     else ""), file=sys.stderr)
+            runs.append(run)
+    except (RbfntsmError, OSError) as exc:
+        print(f"rbfntsm-report: {exc}", file=sys.stderr)
+        return 2
+    runs = label_runs(runs, list(args.bags))
+    document = results_document(runs)
+    if args.out is not None:
+        for path in write_figures(runs, document, args.out):
+            print(f"wrote {path}", file=sys.stderr)
+        (args.out / "results.json").write_text(json.dumps(document, indent=2))
+    print(json.dumps(document) if args.json else format_table(document))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
