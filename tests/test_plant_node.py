@@ -1,0 +1,293 @@
+"""plant_node over ROS 2: rate, command mapping, bad commands, timeout, lockstep.
+
+Each test starts ``plant_node`` as ``ros2 run`` would (the installed executable) in
+this run's ROS domain and talks to it from an in-process probe node. Waits poll
+with deadlines; the plant is stopped (SIGINT, then SIGKILL) in ``finally``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+from typing import Callable, NamedTuple
+
+import numpy as np
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from arm_sim.plant.config import build_plant, plant_settings
+from arm_sim.tools.processes import resolve_executable
+
+pytestmark = pytest.mark.ros
+
+STARTUP_S = 30.0
+"""Deadline for a node to come up (Python + Pinocchio start-up on a busy machine)."""
+
+
+def domain_id() -> int:
+    return int(os.environ.get("ROS_DOMAIN_ID") or os.getpid() % 100 + 1)
+
+
+class State(NamedTuple):
+    received: float  # time.monotonic()
+    stamp_ns: int
+    name: tuple[str, ...]
+    position: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+
+
+class Probe:
+    """An in-process node: records /joint_states, publishes commands, spins with deadlines."""
+
+    def __init__(self, on_state: Callable[["Probe", State], None] | None = None) -> None:
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id(),
+                   signal_handler_options=SignalHandlerOptions.NO)
+        self.node = Node("plant_probe", context=self.context)
+        reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        self.states: list[State] = []
+        self._on_state = on_state
+        self.commands = self.node.create_publisher(Float64MultiArray,
+                                                   "/effort_controller/commands", reliable)
+        self.subscription = self.node.create_subscription(JointState, "/joint_states",
+                                                          self._record, reliable)
+        self.executor = EventsExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def _record(self, msg: JointState) -> None:
+        state = State(time.monotonic(), msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec,
+                      tuple(msg.name), np.array(msg.position), np.array(msg.velocity),
+                      np.array(msg.effort))
+        self.states.append(state)
+        if self._on_state is not None:
+            self._on_state(self, state)
+
+    def send(self, *values: float) -> None:
+        self.commands.publish(Float64MultiArray(data=[float(v) for v in values]))
+
+    def spin_until(self, condition: Callable[[], bool], timeout: float) -> bool:
+        deadline = time.monotonic() + timeout
+        while not condition():
+            if time.monotonic() > deadline:
+                return False
+            self.executor.spin_once(timeout_sec=0.02)
+        return True
+
+    def spin_for(self, seconds: float) -> None:
+        self.spin_until(lambda: False, seconds)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+class Plant:
+    """plant_node as a child process, its output in a log file."""
+
+    def __init__(self, log_path: Path, **parameters: object) -> None:
+        arguments = []
+        for name, value in parameters.items():
+            text = str(value).lower() if isinstance(value, bool) else repr(value) \
+                if not isinstance(value, str) else value
+            arguments += ["-p", f"{name}:={text}"]
+        self.log_path = log_path
+        self._log = open(log_path, "wb")
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id()), PYTHONUNBUFFERED="1",
+                   RCUTILS_COLORIZED_OUTPUT="0")
+        self.process = subprocess.Popen(
+            [str(resolve_executable("arm_sim", "plant_node")), "--ros-args", *arguments],
+            stdout=self._log, stderr=subprocess.STDOUT, env=env)
+
+    def log(self) -> str:
+        return self.log_path.read_text(errors="replace")
+
+    def wait(self, timeout: float) -> int | None:
+        try:
+            return self.process.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            return None
+
+    def stop(self) -> int:
+        if self.process.poll() is None:
+            self.process.send_signal(signal.SIGINT)
+            if self.wait(10.0) is None:
+                self.process.kill()
+                self.process.wait()
+        self._log.close()
+        return self.process.returncode
+
+
+@pytest.fixture
+def probe():
+    node = Probe()
+    try:
+        yield node
+    finally:
+        node.close()
+
+
+def rate_of(states: list[State]) -> float:
+    stamps = np.array([s.stamp_ns for s in states]) * 1e-9
+    return (len(stamps) - 1) / (stamps[-1] - stamps[0])
+
+
+@pytest.mark.parametrize("rate,tolerance", [(100.0, 0.02), (1000.0, 0.10)])
+def test_joint_states_at_the_configured_rate(probe, tmp_path, rate, tolerance):
+    # Measured on 2 busy cores: 100.0 Hz and 992 Hz. The rcl timer keeps its
+    # phase, so over a 2 s window the rate is exact unless ticks are skipped; a
+    # loaded machine skips some at 1 kHz (a Python callback is ~0.1 ms of a 1 ms
+    # period), hence 2 % at 100 Hz and 10 % at 1 kHz.
+    plant = Plant(tmp_path / "plant.log", rate=rate)
+    try:
+        assert probe.spin_until(lambda: probe.states, STARTUP_S), plant.log()
+        probe.spin_for(0.5)  # start-up transient
+        start = len(probe.states)
+        probe.spin_for(2.0)
+        window = probe.states[start:]
+    finally:
+        assert plant.stop() == 0, plant.log()
+    achieved = rate_of(window)
+    assert abs(achieved - rate) <= tolerance * rate, f"{achieved:.1f} Hz for {rate:g} Hz"
+    periods = np.diff([s.stamp_ns for s in window]) * 1e-9
+    assert np.median(periods) == pytest.approx(1 / rate, rel=0.1)
+    state = window[-1]
+    assert state.name == ("joint1", "joint2")
+    assert state.position.shape == state.velocity.shape == state.effort.shape == (2,)
+    assert (state.effort == 0).all()  # no command: no torque
+
+
+def model_prediction(steps: int, effort_model_order: np.ndarray, rate: float
+                     ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(q, dq) of states 0..steps-1 with the effort held from state 0 on."""
+    simulator = build_plant(plant_settings({"rate": rate}))
+    states = []
+    for _ in range(steps):
+        measured = simulator.measure()
+        states.append((measured.position, measured.velocity))
+        simulator.step(effort_model_order, 1 / rate)
+    return states
+
+
+def test_lockstep_applies_commands_in_joint_order_as_the_model_predicts(tmp_path):
+    # The plant's `joints` lists joint2 first, so data[0] drives joint2 (the model,
+    # and /joint_states, keep URDF order joint1, joint2).
+    torque = 3.0
+
+    def answer(node: Probe, state: State) -> None:
+        node.send(torque, 0.0)
+
+    probe = Probe(on_state=answer)
+    plant = Plant(tmp_path / "plant.log", joints=["joint2", "joint1"], lockstep=True,
+                  stop_after=0.1, wait_for_subscribers=2)
+    second: list[Node] = []
+    try:
+        # The plant subscribes commands; a stray command before state 0 must be
+        # ignored, and no state may come while only one subscriber listens.
+        assert probe.spin_until(lambda: probe.commands.get_subscription_count() > 0, STARTUP_S), \
+            plant.log()
+        probe.send(-50.0, 50.0)
+        probe.spin_for(0.5)
+        assert probe.states == [], "published before wait_for_subscribers were there"
+        extra = Node("second_subscriber", context=probe.context)
+        extra.create_subscription(JointState, "/joint_states", lambda msg: None, 10)
+        probe.executor.add_node(extra)
+        second.append(extra)
+        assert probe.spin_until(lambda: plant.process.poll() is not None, STARTUP_S)
+        assert plant.process.returncode == 0, plant.log()
+    finally:
+        plant.stop()
+        for node in second:
+            node.destroy_node()
+        probe.close()
+    stamps = [s.stamp_ns for s in probe.states]
+    assert stamps == [k * 10_000_000 for k in range(10)]  # stop_after 0.1 s: states 0..9
+    predicted = model_prediction(10, np.array([0.0, torque]), rate=100.0)
+    for state, (q, dq) in zip(probe.states, predicted):
+        assert state.name == ("joint1", "joint2")
+        np.testing.assert_array_equal(state.position, q)  # same code, same steps: exact
+        np.testing.assert_array_equal(state.velocity, dq)
+    np.testing.assert_array_equal(probe.states[-1].effort, [0.0, torque])
+    # torque on joint2 accelerates joint2 forward (joint1 follows through the coupling)
+    assert probe.states[-1].velocity[1] > 0
+    swapped = model_prediction(10, np.array([torque, 0.0]), rate=100.0)
+    assert not np.allclose(probe.states[-1].position, swapped[-1][0])
+
+
+def test_bad_commands_are_dropped_and_the_previous_one_kept(probe, tmp_path):
+    plant = Plant(tmp_path / "plant.log", command_timeout=30.0)
+    good = np.array([0.5, -0.25])
+    try:
+        assert probe.spin_until(lambda: probe.states, STARTUP_S), plant.log()
+        probe.send(*good)
+        assert probe.spin_until(lambda: np.array_equal(probe.states[-1].effort, good), 5.0)
+        probe.send(1.0, 2.0, 3.0)          # wrong length
+        probe.send(math.nan, 0.0)          # non-finite
+        probe.send(0.0, math.inf)
+        before = len(probe.states)
+        probe.spin_for(0.5)
+        after = probe.states[before:]
+    finally:
+        assert plant.stop() == 0
+    assert len(after) >= 25, "the plant stopped publishing"  # 50 expected at 100 Hz
+    for state in after:
+        np.testing.assert_array_equal(state.effort, good)
+    log = plant.log()
+    assert "command dropped: 3 values for 2 joints" in log
+    assert "command dropped: non-finite values" in log
+
+
+def test_command_timeout_applies_zero_effort_then_resumes(probe, tmp_path):
+    plant = Plant(tmp_path / "plant.log", command_timeout=0.3)
+    command = np.array([1.0, 0.5])
+    try:
+        assert probe.spin_until(lambda: probe.states, STARTUP_S), plant.log()
+        probe.send(*command)
+        assert probe.spin_until(lambda: np.array_equal(probe.states[-1].effort, command), 5.0)
+        sent = time.monotonic()
+        assert probe.spin_until(lambda: not probe.states[-1].effort.any(), 5.0)
+        silent = time.monotonic() - sent
+        probe.send(*command)
+        assert probe.spin_until(lambda: np.array_equal(probe.states[-1].effort, command), 5.0)
+    finally:
+        assert plant.stop() == 0
+    assert silent >= 0.25  # 0.3 s of command_timeout, measured from after the send
+    assert "no command for" in plant.log() and "applying zero effort" in plant.log()
+
+
+def test_lockstep_watchdog_republishes_an_unanswered_state(tmp_path):
+    answered: set[int] = set()
+    seen: list[int] = []
+
+    def answer_from_the_second_copy(node: Probe, state: State) -> None:
+        # Ignore the first copy of state 0 (as if lost); answer each stamp once,
+        # skipping duplicates as the controller does.
+        seen.append(state.stamp_ns)
+        if state.stamp_ns == 0 and seen.count(0) == 1 or state.stamp_ns in answered:
+            return
+        answered.add(state.stamp_ns)
+        node.send(0.0, 0.0)
+
+    probe = Probe(on_state=answer_from_the_second_copy)
+    plant = Plant(tmp_path / "plant.log", lockstep=True, lockstep_watchdog=0.3, stop_after=0.05)
+    try:
+        assert probe.spin_until(lambda: plant.process.poll() is not None, STARTUP_S)
+        assert plant.process.returncode == 0, plant.log()
+    finally:
+        plant.stop()
+        probe.close()
+    assert seen == [0, 0, 10_000_000, 20_000_000, 30_000_000, 40_000_000]
+    assert "publishing it again" in plant.log()
+    assert "stop_after reached: 5 states" in plant.log()
