@@ -369,3 +369,70 @@ def test_reader_errors(tmp_path: Path) -> None:
     not_a_bag.write_text("hello")
     with pytest.raises(BagError):
         bag_topics(not_a_bag)
+
+
+# --- the recorder's decisions (rbfntsm_controller.bags.recording), no middleware ---------
+
+def test_parse_topics_fills_standard_types_and_explicit_ones() -> None:
+    from rbfntsm_controller.bags.recording import DEFAULT_TOPICS, TopicRequest, parse_topics
+
+    requests = parse_topics(list(DEFAULT_TOPICS) + [" /extra : std_msgs/msg/String", "/joint_states"])
+    assert requests == (
+        TopicRequest("/joint_states", "sensor_msgs/msg/JointState"),
+        TopicRequest("/effort_controller/commands", "std_msgs/msg/Float64MultiArray"),
+        TopicRequest("/rbfntsm_controller/joint_trajectory", "trajectory_msgs/msg/JointTrajectory"),
+        TopicRequest("/rbfntsm_controller/controller_state", None),  # type from discovery
+        TopicRequest("/clock", "rosgraph_msgs/msg/Clock"),
+        TopicRequest("/extra", "std_msgs/msg/String"),
+    )
+    for bad in ([], [""], ["/x:String"], [":std_msgs/msg/String"]):
+        with pytest.raises(BagError):
+            parse_topics(bad)
+
+
+def test_request_policies_adapt_to_offers() -> None:
+    from rbfntsm_controller.bags.recording import RequestPolicies, request_policies
+
+    best_effort = RELIABLE._replace(reliability=QosReliability.BEST_EFFORT)
+    latched = RELIABLE._replace(durability=QosDurability.TRANSIENT_LOCAL)
+    assert request_policies([]) == RequestPolicies(reliable=True, transient_local=False)
+    assert request_policies([RELIABLE]) == RequestPolicies(True, False)
+    assert request_policies([RELIABLE, best_effort]) == RequestPolicies(False, False)
+    assert request_policies([latched, latched]) == RequestPolicies(True, True)
+    assert request_policies([latched, RELIABLE]) == RequestPolicies(True, False)
+
+
+def test_recording_custom_data(tmp_path: Path) -> None:
+    from datetime import datetime, timezone
+
+    from rbfntsm_controller.bags.recording import (
+        TimestampSource,
+        default_bag_name,
+        law_from_params_yaml,
+        parse_custom_entries,
+        recording_custom_data,
+    )
+
+    params = tmp_path / "params.yaml"
+    params.write_text("ctl:\n  ros__parameters:\n    law: pid\n    joints: [a]\n")
+    started = datetime(2026, 1, 2, 3, 4, 5, tzinfo=timezone.utc)
+    data = recording_custom_data(package_version="0.1.0", storage="mcap",
+                                 timestamp_source=TimestampSource.NODE, use_sim_time=True,
+                                 started=started, params_file=str(params),
+                                 extra=parse_custom_entries(["law=override", "run=a=b"]))
+    assert data["controller_params"] == params.read_text()
+    assert data["controller_params_file"] == str(params.resolve())
+    assert (data["law"], data["run"], data["use_sim_time"]) == ("override", "a=b", "true")
+    assert data["recording_started"] == "2026-01-02T03:04:05+00:00"
+    assert all(isinstance(v, str) for v in data.values())
+    assert law_from_params_yaml(params.read_text()) == "pid"
+    assert law_from_params_yaml("not: [yaml") is None and law_from_params_yaml("- a") is None
+    assert default_bag_name(started) == "rbfntsm_2026_01_02-03_04_05"
+    with pytest.raises(BagError, match="custom_data_file"):
+        recording_custom_data(package_version="0", storage="mcap",
+                              timestamp_source=TimestampSource.SYSTEM, use_sim_time=False,
+                              started=started, params_file=str(tmp_path / "missing.yaml"))
+    with pytest.raises(BagError):
+        parse_custom_entries(["no_equals"])
+    with pytest.raises(BagError):
+        TimestampSource.parse("gps")

@@ -1,0 +1,308 @@
+"""recorder_node: record a run's topics into a rosbag2 bag (mcap or sqlite3), no rosbag2.
+
+Parameters
+    ``output`` (string, ""): bag directory to create; "" -> ``rbfntsm_YYYY_MM_DD-HH_MM_SS``
+    in the working directory. An existing path is an error (never overwritten).
+    ``storage`` (string, "mcap"): ``mcap`` or ``sqlite3``.
+    ``topics`` (string[], :data:`~rbfntsm_controller.bags.recording.DEFAULT_TOPICS`):
+    ``name`` or ``name:pkg/msg/Type``.
+    ``custom_data_file`` (string, ""): a file (the controller's parameter YAML) stored
+    whole in the bag's ``custom_data`` under ``controller_params``; its ``law`` under ``law``.
+    ``custom_data`` (string[], []): extra ``key=value`` entries.
+    ``timestamp_source`` (string, "node"): ``node`` or ``system``, see below.
+    ``compress`` (bool, false): zstd (mcap chunks / sqlite3 messages).
+    ``use_sim_time`` (bool, false): rclpy's own.
+
+Subscriptions
+    Topics with a known type (the standard ones, or ``name:type``) are subscribed at
+    start-up; the others when a publisher appears (a 0.1 s steady-clock timer asks
+    the graph). Each subscription is ``raw=True`` — CDR bytes go to the bag without
+    deserialisation — keep-last 1000, volatile, and reliable unless a publisher is
+    best effort (then best effort, as ``ros2 bag record`` adapts). The publishers'
+    QoS is stored as the topic's ``offered_qos_profiles`` when known at subscription.
+    Messages published before the recorder's subscription matched the publisher
+    (DDS discovery, typically 10-100 ms over loopback) are not recorded.
+
+Timestamps
+    A message's bag timestamp is its receive time. ``timestamp_source: node`` (the
+    default) reads the node's clock, i.e. sim time when ``use_sim_time`` is true —
+    the same time base as the JointState stamps and the controller's ``stamp``
+    field, as with ``ros2 bag record --use-sim-time``; messages received before the
+    first ``/clock`` (sim time still 0) are dropped and counted. ``system`` stamps
+    with wall time always (``/clock`` itself is recorded as a topic either way).
+
+Shutdown
+    SIGINT and SIGTERM only set a flag (rclpy's own handlers are not installed), so a
+    signal can never land in the middle of a bag write; the spin loop sees it within
+    0.1 s, closes the bag (index, ``metadata.yaml``), logs per-topic counts and
+    exits 0. ``rclpy.experimental.EventsExecutor`` is spun with ``spin_once``: its
+    ``spin()`` in rclpy 7.1.5 busy-loops and ignores signals.
+"""
+
+from __future__ import annotations
+
+import importlib
+import signal
+import threading
+import time
+from datetime import datetime, timezone
+from functools import partial
+from typing import Any, Callable
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+
+from .. import __version__
+from ..bags import BagRecorder, qos_from_profile
+from ..bags.recording import (
+    DEFAULT_TOPICS,
+    SUBSCRIPTION_DEPTH,
+    RequestPolicies,
+    TimestampSource,
+    default_bag_name,
+    format_counts,
+    parse_custom_entries,
+    parse_topics,
+    recording_custom_data,
+    request_policies,
+)
+from ..errors import BagError
+
+DISCOVERY_PERIOD = 0.1
+"""Graph query period for topics not yet subscribed, s (steady clock)."""
+SPIN_TIMEOUT = 0.1
+"""Longest wait of one ``spin_once``: the reaction time to a signal, s."""
+
+
+def message_class(msgtype: str) -> type:
+    """``pkg/msg/Name`` -> the rclpy message class (needed for the type support)."""
+    package, _, name = msgtype.split("/")
+    try:
+        return getattr(importlib.import_module(f"{package}.msg"), name)
+    except (ImportError, AttributeError) as exc:
+        raise BagError(f"message type {msgtype} is not installed: {exc}") from exc
+
+
+def subscription_qos(policies: RequestPolicies) -> QoSProfile:
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
+        reliability=(ReliabilityPolicy.RELIABLE if policies.reliable
+                     else ReliabilityPolicy.BEST_EFFORT),
+        durability=(DurabilityPolicy.TRANSIENT_LOCAL if policies.transient_local
+                    else DurabilityPolicy.VOLATILE))
+
+
+class RecorderNode(Node):
+    """Records ``topics`` into one bag; :meth:`close_bag` finalises it."""
+
+    def __init__(self) -> None:
+        super().__init__("recorder")
+        self.declare_parameter("output", "", ParameterDescriptor(
+            description="bag directory to create (must not exist); '' -> "
+                        "rbfntsm_YYYY_MM_DD-HH_MM_SS in the working directory"))
+        self.declare_parameter("storage", "mcap", ParameterDescriptor(
+            description="rosbag2 storage: mcap or sqlite3"))
+        self.declare_parameter("topics", list(DEFAULT_TOPICS), ParameterDescriptor(
+            description="topics to record: 'name' or 'name:pkg/msg/Type'"))
+        self.declare_parameter("custom_data_file", "", ParameterDescriptor(
+            description="file stored whole in metadata custom_data 'controller_params' "
+                        "(the controller's parameter YAML); '' -> none"))
+        # typed declaration: a [] default would be taken for a byte array
+        extra_entries = self.declare_parameter(
+            "custom_data", Parameter.Type.STRING_ARRAY,
+            ParameterDescriptor(description="extra custom_data entries, key=value")).value
+        self.declare_parameter("timestamp_source", "node", ParameterDescriptor(
+            description="bag timestamps: 'node' (node clock; sim time with use_sim_time) "
+                        "or 'system' (wall time)"))
+        self.declare_parameter("compress", False, ParameterDescriptor(
+            description="zstd compression (mcap chunks, sqlite3 messages)"))
+
+        started = datetime.now(timezone.utc)
+        requests = parse_topics(self.get_parameter("topics").value)
+        self._source = TimestampSource.parse(self.get_parameter("timestamp_source").value)
+        storage = self.get_parameter("storage").value
+        custom = recording_custom_data(
+            package_version=__version__, storage=storage, timestamp_source=self._source,
+            use_sim_time=bool(self.get_parameter("use_sim_time").value), started=started,
+            params_file=self.get_parameter("custom_data_file").value,
+            extra=parse_custom_entries(extra_entries or []))
+        output = self.get_parameter("output").value or default_bag_name(started.astimezone())
+        self._bag = BagRecorder(output, storage=storage, custom_data=custom,
+                                compress=bool(self.get_parameter("compress").value))
+        self._stamp: Callable[[], int] = (
+            time.time_ns if self._source is TimestampSource.SYSTEM
+            else lambda: self.get_clock().now().nanoseconds)
+        self._dropped: dict[str, int] = {}
+        self._subscriptions_by_topic: dict[str, Any] = {}
+        self._reliable: dict[str, bool] = {}
+        self._pending: dict[str, str | None] = {}   # not subscribed yet: wanted type or None
+        self._unverified: set[str] = set()           # subscribed with an assumed type
+
+        try:
+            self._start(requests)
+        except BaseException:
+            self._bag.close()
+            raise
+
+    def _start(self, requests: tuple) -> None:
+        for request in requests:
+            topic = self.resolve_topic_name(request.topic)
+            if request.msgtype is None:
+                self._pending[topic] = None
+                continue
+            try:
+                self._subscribe(topic, request.msgtype, offers=[])
+            except BagError as exc:
+                self.get_logger().error(f"not recording {topic}: {exc}")
+                continue
+            self._unverified.add(topic)
+        self._discovery = self.create_timer(DISCOVERY_PERIOD, self._discover,
+                                            clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(
+            f"recording {len(requests)} topics to {self._bag.path} ({self._bag.storage.value}, "
+            f"timestamps: {self._source.value}); waiting for types of "
+            f"{sorted(self._pending) or 'none'}")
+
+    def _on_message(self, topic: str, data: bytes) -> None:
+        stamp = self._stamp()
+        if stamp <= 0:
+            self._dropped[topic] = self._dropped.get(topic, 0) + 1
+            return
+        self._bag.write_raw(topic, stamp, data)
+
+    def _subscribe(self, topic: str, msgtype: str, offers: list, *,
+                   policies: RequestPolicies | None = None) -> None:
+        cls = message_class(msgtype)
+        self._bag.add_topic(topic, msgtype, qos=offers)
+        policies = policies or request_policies(offers)
+        old = self._subscriptions_by_topic.pop(topic, None)
+        if old is not None:
+            self.destroy_subscription(old)
+        self._subscriptions_by_topic[topic] = self.create_subscription(
+            cls, topic, partial(self._on_message, topic), subscription_qos(policies), raw=True)
+        self._reliable[topic] = policies.reliable
+
+    def _discover(self) -> None:
+        for topic in list(self._pending):
+            infos = self.get_publishers_info_by_topic(topic)
+            if not infos:
+                continue
+            types = sorted({info.topic_type for info in infos})
+            if len(types) > 1:
+                self.get_logger().warning(f"{topic} is published as {types}; recording {types[0]}")
+            offers = [qos_from_profile(info.qos_profile) for info in infos]
+            del self._pending[topic]
+            try:
+                self._subscribe(topic, types[0], offers)
+            except BagError as exc:
+                self.get_logger().error(f"not recording {topic}: {exc}")
+                continue
+            self.get_logger().info(f"recording {topic} ({types[0]})")
+        for topic in list(self._unverified):
+            infos = self.get_publishers_info_by_topic(topic)
+            if not infos:
+                continue
+            self._unverified.discard(topic)
+            recorded = self._bag.topics[topic]
+            if any(info.topic_type != recorded for info in infos):
+                self.get_logger().error(
+                    f"{topic} is published as {sorted({i.topic_type for i in infos})}, "
+                    f"recorded as {recorded}: those publishers will not match")
+            policies = request_policies([qos_from_profile(info.qos_profile) for info in infos])
+            if self._reliable[topic] and not policies.reliable:
+                self.get_logger().warning(f"{topic} has a best-effort publisher; "
+                                          "re-subscribing best effort")
+                self._subscribe(topic, recorded, [], policies=policies)
+        if not self._pending and not self._unverified:
+            self.destroy_timer(self._discovery)
+
+    def drain(self) -> int:
+        """Record what the subscriptions hold but the executor has not delivered yet.
+
+        Called after spinning stopped, so messages that had arrived (been acknowledged,
+        for reliable publishers) when the signal came are in the bag too. At most
+        ``SUBSCRIPTION_DEPTH`` per topic: a publisher still going cannot hold us here.
+        """
+        count = 0
+        for topic, subscription in self._subscriptions_by_topic.items():
+            for _ in range(SUBSCRIPTION_DEPTH):
+                with subscription.handle:
+                    taken = subscription.handle.take_message(subscription.msg_type, True)
+                if taken is None:
+                    break
+                self._on_message(topic, taken[0])
+                count += 1
+        return count
+
+    def close_bag(self) -> None:
+        """Finalise the bag and log what it holds (idempotent)."""
+        if self._bag.closed:
+            return
+        summary = self._bag.close()
+        self.get_logger().info(
+            f"closed bag {summary.path}: {summary.message_count} messages\n"
+            + format_counts(summary.counts, self._dropped))
+        if self._pending:
+            self.get_logger().warning(f"never saw a publisher of {sorted(self._pending)}")
+
+
+class _StopFlag:
+    """SIGINT/SIGTERM -> a flag the spin loop polls (never an exception mid-write)."""
+
+    def __init__(self) -> None:
+        self.event = threading.Event()
+        self.signal_name = ""
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(signum, self._handle)
+
+    def _handle(self, signum: int, _frame: object) -> None:
+        self.signal_name = signal.Signals(signum).name
+        self.event.set()
+
+
+def main(args: list[str] | None = None) -> int:
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = _StopFlag()
+    node: RecorderNode | None = None
+    executor = None
+    code = 0
+    try:
+        node = RecorderNode()
+        executor = EventsExecutor()
+        executor.add_node(node)
+        while not stop.event.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT)
+        if stop.signal_name:
+            node.get_logger().info(f"{stop.signal_name}: stopping")
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except BagError as exc:
+        rclpy.logging.get_logger("recorder").fatal(str(exc))
+        code = 1
+    finally:
+        if executor is not None:
+            executor.shutdown()
+        if node is not None:
+            try:
+                node.drain()
+            except Exception as exc:  # the bag matters more than its last messages
+                node.get_logger().error(f"could not take the last messages: {exc}")
+            try:
+                node.close_bag()
+            except BagError as exc:
+                node.get_logger().fatal(str(exc))
+                code = 1
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
