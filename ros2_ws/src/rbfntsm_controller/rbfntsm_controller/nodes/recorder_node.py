@@ -259,8 +259,12 @@ class _StopFlag:
     def __init__(self) -> None:
         self.event = threading.Event()
         self.signal_name = ""
+
+    def install(self) -> "_StopFlag":
+        """(Re)install the handlers; again after creating an executor, which may set its own."""
         for signum in (signal.SIGINT, signal.SIGTERM):
             signal.signal(signum, self._handle)
+        return self
 
     def _handle(self, signum: int, _frame: object) -> None:
         self.signal_name = signal.Signals(signum).name
@@ -269,13 +273,14 @@ class _StopFlag:
 
 def main(args: list[str] | None = None) -> int:
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = _StopFlag()
+    stop = _StopFlag().install()
     node: RecorderNode | None = None
     executor = None
     code = 0
     try:
         node = RecorderNode()
         executor = EventsExecutor()
+        stop.install()
         executor.add_node(node)
         while not stop.event.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=SPIN_TIMEOUT)
