@@ -1,0 +1,297 @@
+"""The controller as a ROS 2 node: joint states in, effort commands out.
+
+Topics (``~`` is the node name, ``rbfntsm_controller``):
+
+- ``joint_states_topic`` (/joint_states, sensor_msgs/JointState): feedback, read by
+  joint name; extra joints are ignored.
+- ``~/joint_trajectory`` (trajectory_msgs/JointTrajectory): the reference, with
+  joint_trajectory_controller's rules; answered on ``~/trajectory_status``
+  (std_msgs/String, JSON, see :mod:`.trajectory_messages`).
+- ``command_topic`` (/effort_controller/commands, std_msgs/Float64MultiArray):
+  efforts in ``joints`` order, one per valid joint state.
+- ``~/controller_state`` (std_msgs/Float64MultiArray): reference, error and the
+  law's internals per step (:mod:`rbfntsm_controller.controller_state`).
+
+Parameters: :data:`rbfntsm_controller.params.SCHEMA`; gains retune live,
+``joints`` and the topics are fixed at start-up. No control math here: the
+callbacks convert messages and call :class:`ControllerCore`.
+"""
+
+from __future__ import annotations
+
+import array
+import re
+import sys
+import time
+from typing import Any, Sequence
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
+from trajectory_msgs.msg import JointTrajectory as JointTrajectoryMsg
+
+from .. import controller_state
+from ..controller_state import FIELDS
+from ..conversions import JointStateReader, trajectory_from_msg
+from ..core import ControllerCore
+from ..errors import (InputError, NonFiniteOutputError, ParameterError, RbfntsmError,
+                      TrajectoryError)
+from ..params import DEFAULT_NODE_NAME, SCHEMA, SPECS, ControllerParams, from_parameters
+from .schema_parameters import declare_schema_parameters, fill_unset_parameters, schema_values
+from .shutdown import StopRequest, spin_until
+from .trajectory_messages import (STATUS_TOPIC, TRAJECTORY_TOPIC, TrajectoryStatus,
+                                  request_summary)
+
+FIXED_PARAMETERS = ("joints", "command_topic", "joint_states_topic")
+"""Wired into subscriptions and message layouts at start-up: read-only."""
+
+STATE_CHECK_PERIOD_S = 0.02
+"""How often the state timeout is checked (steady clock), s."""
+
+WARN_THROTTLE_S = 1.0
+ZERO_ACK_TIMEOUT_S = 1.0
+"""How long shutdown waits for subscribers to acknowledge the final zero effort."""
+
+# Newest state only: a state queued behind a slow step is worth nothing to a controller.
+# (TDE takes the real period from the stamps, so a skipped state is harmless.)
+JOINT_STATE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+RELIABLE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+# Late joiners (`ros2 topic echo`, send_trajectory) get the last verdict.
+STATUS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def controller_params(parameters: dict[str, Any]) -> ControllerParams:
+    """from_parameters plus the node's own settings' checks."""
+    params = from_parameters(parameters)
+    if not params["state_timeout"] > 0:
+        raise ParameterError(f"'state_timeout' must be > 0 s, got {params['state_timeout']}")
+    return params
+
+
+def doubles(values: np.ndarray) -> array.array:
+    """A message's float64[] field from an array, without per-element checks."""
+    data = array.array("d")
+    data.frombytes(np.ascontiguousarray(values, dtype=np.float64).tobytes())
+    return data
+
+
+class ReasonThrottle:
+    """At most one log line per kind of fault and interval, counting the ones left out.
+
+    rclpy's throttling is per call site: one bad stream (a missing joint) would hide
+    another (a stale stamp). The kind is the reason with its numbers taken out.
+    """
+
+    def __init__(self, interval_s: float) -> None:
+        self._interval_ns = round(interval_s * 1e9)
+        self._last: dict[str, tuple[int, int]] = {}  # kind -> (logged at, left out since)
+
+    def admit(self, reason: str) -> str | None:
+        """The line to log now, or None to stay quiet."""
+        kind = re.sub(r"[-+.\deE]*\d[-+.\deE]*", "#", reason)
+        now = time.monotonic_ns()
+        logged_at, left_out = self._last.get(kind, (None, 0))
+        if logged_at is not None and now - logged_at < self._interval_ns:
+            self._last[kind] = (logged_at, left_out + 1)
+            return None
+        self._last[kind] = (now, 0)
+        return reason + (f" ({left_out} more like it since)" if left_out else "")
+
+
+class StepTimer:
+    """Receipt-to-command time of the joint-state callback, for the shutdown log."""
+
+    def __init__(self) -> None:
+        self.count = 0
+        self.total_ns = 0
+        self.max_ns = 0
+
+    def add(self, elapsed_ns: int) -> None:
+        self.count += 1
+        self.total_ns += elapsed_ns
+        self.max_ns = max(self.max_ns, elapsed_ns)
+
+    def summary(self) -> str:
+        if not self.count:
+            return "no control steps"
+        return (f"{self.count} control steps, joint state -> command "
+                f"mean {self.total_ns / self.count / 1e3:.0f} us, max {self.max_ns / 1e3:.0f} us")
+
+
+class ControllerNode(Node):
+    """Raises ParameterError (or rclpy's ParameterException) for invalid parameters."""
+
+    def __init__(self) -> None:
+        super().__init__(DEFAULT_NODE_NAME)
+        declare_schema_parameters(self, SCHEMA, read_only=FIXED_PARAMETERS)
+        params = controller_params(schema_values(self, SCHEMA))
+        fill_unset_parameters(self, SCHEMA, params.values)
+        self._core = ControllerCore(params)
+        self._reader = JointStateReader(params.joints)
+        self._zero = Float64MultiArray(data=[0.0] * params.n_joints)
+        self._state_msg = Float64MultiArray()
+        n = params.n_joints
+        self._state_msg.layout.dim = [
+            MultiArrayDimension(label="field", size=len(FIELDS), stride=len(FIELDS) * n),
+            MultiArrayDimension(label="joint", size=n, stride=n)]
+        self._last_state_ns: int | None = None  # steady clock, last valid joint state
+        self._timed_out = False
+        self._steps = StepTimer()
+        self._skip_log = ReasonThrottle(WARN_THROTTLE_S)
+
+        self._command_pub = self.create_publisher(
+            Float64MultiArray, params["command_topic"], RELIABLE_QOS)
+        self._state_pub = self.create_publisher(
+            Float64MultiArray, "~/controller_state", RELIABLE_QOS)
+        self._status_pub = self.create_publisher(String, f"~/{STATUS_TOPIC}", STATUS_QOS)
+        self.create_subscription(JointState, params["joint_states_topic"],
+                                 self._on_joint_state, JOINT_STATE_QOS)
+        self.create_subscription(JointTrajectoryMsg, f"~/{TRAJECTORY_TOPIC}",
+                                 self._on_trajectory, RELIABLE_QOS)
+        # Steady clock: feedback loss must be noticed even when sim time stops with it.
+        self.create_timer(STATE_CHECK_PERIOD_S, self._check_state_timeout,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.get_logger().info(
+            f"law {params.law} on joints {list(params.joints)}: {params['joint_states_topic']} "
+            f"-> {params['command_topic']}; holding the first measured position until a "
+            f"trajectory arrives on {self.resolve_topic_name(f'~/{TRAJECTORY_TOPIC}')}")
+
+    # -- joint states -> efforts -------------------------------------------------------
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        received_ns = time.perf_counter_ns()
+        try:
+            stamp_ns, position, velocity = self._reader.read(msg)
+            output = self._core.update(stamp_ns, position, velocity)
+        except InputError as exc:
+            line = self._skip_log.admit(f"joint state skipped: {exc}")
+            if line:
+                self.get_logger().warning(line)
+            return
+        except NonFiniteOutputError as exc:
+            self._command_pub.publish(self._zero)
+            # The law's memory holds the last finite torque, not the zero now applied.
+            self._core.reset()
+            self.get_logger().error(
+                f"{exc}: published zero effort and dropped the trajectory; holding the "
+                f"next measured position", throttle_duration_sec=WARN_THROTTLE_S)
+            return
+        self._command_pub.publish(Float64MultiArray(data=doubles(output.effort)))
+        self._steps.add(time.perf_counter_ns() - received_ns)
+        self._state_msg.data = doubles(controller_state.pack(output))
+        self._state_pub.publish(self._state_msg)
+        self._last_state_ns = time.monotonic_ns()
+        if self._timed_out:
+            self._timed_out = False
+            self.get_logger().info("joint states are back: holding the measured position")
+
+    def _check_state_timeout(self) -> None:
+        if self._last_state_ns is None or self._timed_out:
+            return
+        age = (time.monotonic_ns() - self._last_state_ns) * 1e-9
+        timeout = self._core.params["state_timeout"]
+        if age <= timeout:
+            return
+        self._timed_out = True
+        self._command_pub.publish(self._zero)
+        # On resume, the TDE memory (tau_prev, the last velocity) would be stale: the effort
+        # applied meanwhile was zero, and the robot moved. A reset starts from the zero
+        # actually applied; holding the position measured on resume (not the trajectory,
+        # whose reference ran on) avoids a jump.
+        self._core.reset()
+        self.get_logger().warning(
+            f"no valid joint state for {age:.3f} s (state_timeout {timeout} s): published zero "
+            f"effort, dropped the trajectory; waiting for joint states")
+
+    # -- trajectories ------------------------------------------------------------------
+
+    def _on_trajectory(self, msg: JointTrajectoryMsg) -> None:
+        now_ns = self.get_clock().now().nanoseconds
+        try:
+            if now_ns == 0:
+                raise TrajectoryError("the clock has not started (use_sim_time and no /clock "
+                                   "yet): cannot tell when the trajectory starts")
+            accepted = self._core.set_trajectory(trajectory_from_msg(msg), now_ns)
+        except RbfntsmError as exc:
+            self.get_logger().warning(f"trajectory rejected: {exc}")
+            self._publish_status(TrajectoryStatus(False, str(exc), now_ns,
+                                                  request=request_summary(msg)))
+            return
+        duration = accepted.points[-1].time
+        self.get_logger().info(
+            f"trajectory accepted: {len(accepted.points)} points over {duration:.3f} s "
+            f"for {list(accepted.joint_names)}, starting in "
+            f"{(accepted.start_ns - now_ns) * 1e-9:.3f} s")
+        self._publish_status(TrajectoryStatus(True, "", now_ns, accepted.joint_names,
+                                              len(accepted.points), duration, accepted.start_ns,
+                                              request_summary(msg)))
+
+    def _publish_status(self, status: TrajectoryStatus) -> None:
+        self._status_pub.publish(String(data=status.to_json()))
+
+    # -- live retuning -----------------------------------------------------------------
+
+    def _on_set_parameters(self, parameters: Sequence[Parameter]) -> SetParametersResult:
+        # use_sim_time and other rclpy parameters pass; read-only ones never get here.
+        changes = {p.name: p.value for p in parameters if p.name in SPECS}
+        if not changes:
+            return SetParametersResult(successful=True)
+        try:
+            params = controller_params({**self._core.params.values, **changes})
+            self._core.retune(params)  # builds the law: its checks apply too
+        except RbfntsmError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        self.get_logger().info(
+            "retuned: " + ", ".join(f"{name} = {params[name]}" for name in sorted(changes)))
+        return SetParametersResult(successful=True)
+
+    # -- shutdown ----------------------------------------------------------------------
+
+    def stop(self) -> None:
+        """Zero effort, as JointGroupEffortController on deactivation; call before shutdown."""
+        self._command_pub.publish(self._zero)
+        if not self._command_pub.wait_for_all_acked(Duration(seconds=ZERO_ACK_TIMEOUT_S)):
+            self.get_logger().warning("final zero effort not acknowledged by every subscriber")
+        self.get_logger().info(f"stopped with zero effort; {self._steps.summary()}")
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        node = ControllerNode()
+    except (RbfntsmError, ParameterException) as exc:
+        rclpy.logging.get_logger(DEFAULT_NODE_NAME).fatal(f"invalid parameters: {exc}")
+        rclpy.try_shutdown()
+        sys.exit(1)
+    executor = EventsExecutor()
+    try:
+        executor.add_node(node)
+        stop = StopRequest().install()
+        spin_until(executor, stop)
+        if stop.requested:
+            node.get_logger().info(f"{stop.signal_name}: stopping")
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if rclpy.ok():  # publishing needs the context: zero effort first
+            node.stop()
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,177 @@
+"""Publishes the reference trajectory to the controller once it listens.
+
+``trajectory`` is ``paper`` (eq. 33 for every joint of ``joints``, over
+``duration`` s in ``segments`` quintic segments) or the path of a YAML trajectory
+file (:mod:`rbfntsm_controller.trajectory_file`). The controller's subscription is
+reliable and volatile, as joint_trajectory_controller's, so a message sent before
+it matched would be lost: the node waits until ``topic`` has a subscriber, then
+publishes, and exits (``exit_after_publish``) once the message is acknowledged.
+With ``exit_after_publish: false`` it stays, and setting any trajectory parameter
+publishes the new trajectory.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import Any, Mapping, Sequence
+
+import rclpy
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from trajectory_msgs.msg import JointTrajectory as JointTrajectoryMsg
+
+from ..errors import ParameterError, RbfntsmError
+from ..params import ParameterSpec, parse_parameters
+from ..trajectory import JointTrajectory, paper_trajectory
+from ..trajectory_file import load_trajectory_file
+from .schema_parameters import declare_schema_parameters, fill_unset_parameters, schema_values
+from .shutdown import StopRequest, spin_until
+from .trajectory_messages import trajectory_to_msg
+
+NODE_NAME = "reference_node"
+PAPER = "paper"
+
+REFERENCE_SCHEMA: tuple[ParameterSpec, ...] = (
+    ParameterSpec("trajectory", "string", PAPER,
+                  "'paper' (eq. 33) or the path of a YAML trajectory file"),
+    ParameterSpec("joints", "string_array", [], "joints of the paper trajectory"),
+    ParameterSpec("duration", "double", 10.0, "duration of the paper trajectory, s"),
+    ParameterSpec("segments", "integer", 10, "quintic segments of the paper trajectory"),
+    ParameterSpec("start_delay", "double", 0.0,
+                  "start this long after publishing, s (0: header.stamp 0, start on receipt)"),
+    ParameterSpec("topic", "string", "/rbfntsm_controller/joint_trajectory",
+                  "trajectory_msgs/JointTrajectory topic of the controller"),
+    ParameterSpec("exit_after_publish", "bool", True,
+                  "exit once the trajectory is delivered; false: stay and republish on changes"),
+    ParameterSpec("match_timeout", "double", 0.0,
+                  "give up when nobody subscribes within this time, s (0: wait forever)"),
+)
+REFERENCE_SCHEMA_NAMES = frozenset(spec.name for spec in REFERENCE_SCHEMA)
+TRAJECTORY_PARAMETERS = ("trajectory", "joints", "duration", "segments", "start_delay")
+"""Setting one of these at run time publishes the trajectory again."""
+
+POLL_PERIOD_S = 0.05
+WAITING_LOG_PERIOD_S = 5.0
+ACK_TIMEOUT_S = 2.0
+
+
+def reference_trajectory(settings: Mapping[str, Any]) -> JointTrajectory:
+    """The trajectory the settings describe; raises ParameterError or TrajectoryError."""
+    if settings["trajectory"] == PAPER:
+        if not settings["joints"]:
+            raise ParameterError("trajectory 'paper' needs parameter 'joints'")
+        return paper_trajectory(settings["joints"], settings["duration"], settings["segments"])
+    return load_trajectory_file(settings["trajectory"])
+
+
+def reference_settings(values: Mapping[str, Any]) -> dict[str, Any]:
+    settings = parse_parameters(REFERENCE_SCHEMA, values, NODE_NAME)
+    if settings["start_delay"] < 0:
+        raise ParameterError(f"'start_delay' must be >= 0 s, got {settings['start_delay']}")
+    return settings
+
+
+class ReferenceNode(Node):
+    """Raises ParameterError, TrajectoryError or ParameterException for bad settings."""
+
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        declare_schema_parameters(self, REFERENCE_SCHEMA, read_only=("topic",))
+        self._settings = reference_settings(schema_values(self, REFERENCE_SCHEMA))
+        fill_unset_parameters(self, REFERENCE_SCHEMA, self._settings)
+        self._trajectory: JointTrajectory | None = reference_trajectory(self._settings)
+        self._publisher = self.create_publisher(
+            JointTrajectoryMsg, self._settings["topic"],
+            QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
+        self.done = False
+        self.failed = False
+        self._waiting_since = time.monotonic()
+        self._last_waiting_log = self._waiting_since
+        # Steady clock: waiting for a subscriber must not depend on /clock running.
+        self.create_timer(POLL_PERIOD_S, self._publish_when_matched,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._after_set_parameters)
+
+    def _publish_when_matched(self) -> None:
+        if self._trajectory is None:
+            return
+        waited = time.monotonic() - self._waiting_since
+        if self._publisher.get_subscription_count() == 0:
+            timeout = self._settings["match_timeout"]
+            if timeout > 0 and waited > timeout:
+                self.get_logger().error(f"nobody subscribed to {self._settings['topic']} "
+                                        f"within {timeout} s")
+                self.done = self.failed = True
+            elif time.monotonic() - self._last_waiting_log > WAITING_LOG_PERIOD_S:
+                self._last_waiting_log = time.monotonic()
+                self.get_logger().info(f"waiting for a subscriber on {self._settings['topic']}")
+            return
+        stamp_ns = 0
+        if self._settings["start_delay"] > 0:
+            now_ns = self.get_clock().now().nanoseconds
+            if now_ns == 0:  # sim time before the first /clock
+                return
+            stamp_ns = now_ns + round(self._settings["start_delay"] * 1e9)
+        trajectory, self._trajectory = self._trajectory, None
+        self._publisher.publish(trajectory_to_msg(trajectory, stamp_ns))
+        self.get_logger().info(
+            f"published {len(trajectory.points)} points over {trajectory.points[-1].time} s "
+            f"for {list(trajectory.joint_names)} to {self._settings['topic']}"
+            + (f", starting {self._settings['start_delay']} s later" if stamp_ns else ""))
+        if self._settings["exit_after_publish"]:
+            if not self._publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S)):
+                self.get_logger().warning("the trajectory was not acknowledged in time")
+            self.done = True
+
+    def _on_set_parameters(self, parameters: Sequence[Parameter]) -> SetParametersResult:
+        changes = {p.name: p.value for p in parameters if p.name in TRAJECTORY_PARAMETERS}
+        if not changes:
+            return SetParametersResult(successful=True)
+        try:
+            reference_trajectory(reference_settings({**self._settings, **changes}))
+        except RbfntsmError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _after_set_parameters(self, parameters: Sequence[Parameter]) -> None:
+        changes = {p.name: p.value for p in parameters if p.name in REFERENCE_SCHEMA_NAMES}
+        self._settings = reference_settings({**self._settings, **changes})
+        if changes.keys() & set(TRAJECTORY_PARAMETERS):
+            self._trajectory = reference_trajectory(self._settings)  # checked before the set
+            self._waiting_since = time.monotonic()
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        node = ReferenceNode()
+    except (RbfntsmError, ParameterException) as exc:
+        rclpy.logging.get_logger(NODE_NAME).fatal(f"cannot publish a reference: {exc}")
+        rclpy.try_shutdown()
+        sys.exit(1)
+    executor = EventsExecutor()
+    try:
+        executor.add_node(node)
+        spin_until(executor, StopRequest().install(), done=lambda: node.done)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    if node.failed:
+        sys.exit(1)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,211 @@
+"""send_trajectory: send one trajectory to the controller and report its verdict.
+
+    send_trajectory FILE.yaml
+    send_trajectory --joints joint1 joint2 --point 1.0 0.1 0.2 --velocities 0 0 \\
+                    --point 2.0 0.3 0.4 [--controller rbfntsm_controller]
+
+``--point T P1 .. Pn`` is one waypoint, T s after the start, positions in
+``--joints`` order; ``--velocities`` / ``--accelerations`` after a ``--point``
+belong to that point. FILE is the YAML format of
+:mod:`rbfntsm_controller.trajectory_file`.
+
+It waits until the controller subscribes to ``/<controller>/joint_trajectory`` and
+publishes ``/<controller>/trajectory_status``, publishes once, and waits for the
+status. Exit code: 0 accepted, 1 rejected (the reason on stderr), 2 a bad command
+line or file, no controller, or no status within ``--timeout`` s. ``--no-status``
+publishes and exits 0 without waiting (a controller without the status topic,
+e.g. joint_trajectory_controller). ROS arguments go after ``--ros-args``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from typing import Any, Sequence
+
+import rclpy
+from rclpy.duration import Duration
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import remove_ros_args
+from std_msgs.msg import String
+from trajectory_msgs.msg import JointTrajectory as JointTrajectoryMsg
+
+from ..errors import TrajectoryError
+from ..params import DEFAULT_NODE_NAME
+from ..trajectory import JointTrajectory
+from ..trajectory_file import load_trajectory_file, parse_trajectory
+from .shutdown import StopRequest, spin_until
+from .trajectory_messages import (STATUS_TOPIC, TRAJECTORY_TOPIC, TrajectoryStatus,
+                                  request_summary, trajectory_to_msg)
+
+ACCEPTED, REJECTED, FAILED = 0, 1, 2
+INTERRUPTED = 130
+ACK_TIMEOUT_S = 2.0
+
+
+class _PointAction(argparse.Action):
+    """``--point T P...`` starts a point; ``--velocities``/``--accelerations`` fill it."""
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
+                 values: Any, option_string: str | None = None) -> None:
+        points = getattr(namespace, "points", None) or []
+        if self.dest == "points":
+            points.append({"time_from_start": values[0], "positions": list(values[1:])})
+        elif not points:
+            parser.error(f"{option_string} must follow a --point")
+        elif self.dest in points[-1]:
+            parser.error(f"{option_string} given twice for point {len(points) - 1}")
+        else:
+            points[-1][self.dest] = list(values)
+        namespace.points = points
+
+
+def parse_args(argv: Sequence[str]) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(
+        prog="send_trajectory", description="Send a joint trajectory to the controller and "
+        "report whether it was accepted.", epilog="exit code: 0 accepted, 1 rejected, "
+        "2 error or no answer")
+    parser.add_argument("file", nargs="?", help="YAML trajectory file")
+    parser.add_argument("--joints", nargs="+", metavar="NAME", help="joint names of --point")
+    parser.add_argument("--point", dest="points", nargs="+", type=float, action=_PointAction,
+                        metavar="V", help="T P1 .. Pn: time from start (s), positions (rad)")
+    parser.add_argument("--velocities", nargs="+", type=float, action=_PointAction,
+                        metavar="V", help="velocities of the preceding point, rad/s")
+    parser.add_argument("--accelerations", nargs="+", type=float, action=_PointAction,
+                        metavar="A", help="accelerations of the preceding point, rad/s^2")
+    parser.add_argument("--controller", default=DEFAULT_NODE_NAME,
+                        help="controller node name (default %(default)s)")
+    parser.add_argument("--topic", help="trajectory topic (default /<controller>/"
+                        f"{TRAJECTORY_TOPIC})")
+    parser.add_argument("--start-delay", type=float, default=0.0, metavar="S",
+                        help="start S s after now (default 0: on receipt)")
+    parser.add_argument("--timeout", type=float, default=10.0, metavar="S",
+                        help="for the controller and its status, s (default %(default)s)")
+    parser.add_argument("--no-status", action="store_true",
+                        help="do not wait for ~/trajectory_status")
+    args = parser.parse_args(argv)
+    if (args.file is None) == (args.points is None):
+        parser.error("give either FILE or --joints with --point ...")
+    if args.points is not None and not args.joints:
+        parser.error("--point needs --joints")
+    if args.start_delay < 0 or args.timeout <= 0:
+        parser.error("--start-delay must be >= 0 and --timeout > 0")
+    return args
+
+
+def trajectory_from_args(args: argparse.Namespace) -> JointTrajectory:
+    """The file's or the command line's trajectory; raises TrajectoryError."""
+    if args.file is not None:
+        return load_trajectory_file(args.file)
+    return parse_trajectory({"joint_names": list(args.joints), "points": args.points})
+
+
+class TrajectorySender(Node):
+    """Publishes one trajectory once matched and keeps the controller's answer."""
+
+    def __init__(self, topic: str, status_topic: str) -> None:
+        # The pid keeps concurrent senders apart in the graph.
+        super().__init__(f"send_trajectory_{os.getpid()}")
+        self.publisher = self.create_publisher(
+            JointTrajectoryMsg, topic, QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
+        # Transient local: the verdict arrives even if the controller's status writer
+        # matches this reader only after answering. An older verdict replayed on
+        # matching is ignored unless it names an identical message (same verdict).
+        self.status_subscription = self.create_subscription(
+            String, status_topic, self._on_status,
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self.status: TrajectoryStatus | None = None
+        self._request: dict[str, Any] | None = None  # what our message's status will name
+
+    def _on_status(self, msg: String) -> None:
+        if self._request is None or self.status is not None:
+            return
+        try:
+            status = TrajectoryStatus.from_json(msg.data)
+        except ValueError as exc:
+            self.get_logger().warning(str(exc))
+            return
+        if status.request == self._request:  # not the answer to another sender
+            self.status = status
+
+    def matched(self, need_status: bool) -> bool:
+        return self.publisher.get_subscription_count() > 0 and (
+            not need_status or self.status_subscription.get_publisher_count() > 0)
+
+    def send(self, trajectory: JointTrajectory, start_delay: float) -> None:
+        stamp_ns = 0
+        if start_delay > 0:
+            stamp_ns = self.get_clock().now().nanoseconds + round(start_delay * 1e9)
+        msg = trajectory_to_msg(trajectory, stamp_ns)
+        self._request = request_summary(msg)
+        self.publisher.publish(msg)
+        self.publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
+
+
+def run(args: argparse.Namespace, trajectory: JointTrajectory) -> int:
+    controller = args.controller.strip("/")
+    topic = args.topic or f"/{controller}/{TRAJECTORY_TOPIC}"
+    status_topic = f"/{controller}/{STATUS_TOPIC}"
+    node = TrajectorySender(topic, status_topic)
+    executor = EventsExecutor()
+    stop = StopRequest().install()
+    try:
+        executor.add_node(node)
+        deadline = time.monotonic() + args.timeout
+        need_status = not args.no_status
+        spin_until(executor, stop, lambda: node.matched(need_status) or time.monotonic() > deadline)
+        if stop.requested:
+            return INTERRUPTED
+        if not node.matched(need_status):
+            print(f"send_trajectory: no controller on {topic}"
+                  + (f" publishing {status_topic}" if need_status else "")
+                  + f" within {args.timeout} s", file=sys.stderr)
+            return FAILED
+        node.send(trajectory, args.start_delay)
+        if not need_status:
+            print(f"sent {len(trajectory.points)} points to {topic}")
+            return ACCEPTED
+        deadline = time.monotonic() + args.timeout
+        spin_until(executor, stop, lambda: node.status is not None or time.monotonic() > deadline)
+        if stop.requested:
+            return INTERRUPTED
+        status = node.status
+        if status is None:
+            print(f"send_trajectory: no answer on {status_topic} within {args.timeout} s",
+                  file=sys.stderr)
+            return FAILED
+        if not status.accepted:
+            print(f"rejected: {status.reason}", file=sys.stderr)
+            return REJECTED
+        print(f"accepted: {status.points} points over {status.duration} s "
+              f"for {list(status.joints)}")
+        return ACCEPTED
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    argv = list(sys.argv if argv is None else argv)
+    args = parse_args(remove_ros_args(argv)[1:])
+    try:
+        trajectory = trajectory_from_args(args)
+    except TrajectoryError as exc:
+        print(f"send_trajectory: {exc}", file=sys.stderr)
+        sys.exit(FAILED)
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        code = run(args, trajectory)
+    finally:
+        rclpy.try_shutdown()
+    sys.exit(code)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,382 @@
+"""controller_node over ROS 2, with reference_node and send_trajectory against it.
+
+Each test starts the controller process with a 2-joint parameter file (an effort
+PID, so every effort is ``kp * (q_d - q)`` and easy to predict) and talks to it from
+an in-process node on this session's ROS domain. Waits poll with deadlines; every
+process is stopped in ``finally``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import signal
+import subprocess
+import time
+from pathlib import Path
+from typing import Any, Iterator, Sequence
+
+import numpy as np
+import pytest
+from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, String
+from trajectory_msgs.msg import JointTrajectory as JointTrajectoryMsg
+from trajectory_msgs.msg import JointTrajectoryPoint
+
+from ros_processes import (Collector, NodeProcess, RosTestNode, node_command, ros_env,
+                           start_node, stop, wait_for)
+from rbfntsm_controller.controller_state import FIELDS, unpack
+
+pytestmark = pytest.mark.ros
+
+PACKAGE = "rbfntsm_controller"
+CONTROLLER = node_command(PACKAGE, "controller_node", "rbfntsm_controller.nodes.controller_node")
+REFERENCE = node_command(PACKAGE, "reference_node", "rbfntsm_controller.nodes.reference_node")
+SEND = node_command(PACKAGE, "send_trajectory", "rbfntsm_controller.nodes.send_trajectory")
+STARTUP_S = 30.0  # a node's start-up on a busy machine
+WAIT_S = 10.0
+
+JOINTS = ("joint_a", "joint_b")
+# law pid: effort = kp (q_d - q) with kp = (10, 1000), ki = kd = k_ff = 0. make_law
+# reads mbar for every law, so it is given though the PID does not use it.
+PID = """
+    law: pid
+    mbar: [1.0, 1.0]
+    pid: {kp: [10.0, 1000.0], ki: [0.0, 0.0], kd: [0.0, 0.0], k_ff: [0.0, 0.0]}
+"""
+
+
+def params_yaml(body: str = PID, state_timeout: float = 30.0) -> str:
+    """The controller's parameter file; the long default timeout never fires in a test
+    (a reset between two steps would move the held position)."""
+    return ("rbfntsm_controller:\n  ros__parameters:\n    joints: [joint_a, joint_b]\n"
+            f"    state_timeout: {state_timeout}\n" + body.strip("\n") + "\n")
+
+
+NS = "/rbfntsm_controller"
+COMMANDS = "/effort_controller/commands"
+
+
+def write_params(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "controller.yaml"
+    path.write_text(text)
+    return path
+
+
+@contextlib.contextmanager
+def controller(tmp_path: Path, text: str | None = None) -> Iterator[NodeProcess]:
+    process = start_node(CONTROLLER + ["--ros-args", "--params-file",
+                                       str(write_params(tmp_path, text or params_yaml()))],
+                         name="controller_node", log_dir=tmp_path)
+    try:
+        yield process
+    finally:
+        stop(process, signal.SIGINT)
+
+
+def joint_state(stamp_ns: int, positions: dict[str, float],
+                velocities: dict[str, float] | None = None) -> JointState:
+    """A JointState with two extra joints, in an order unlike the controller's."""
+    names = ["extra_1", *reversed(list(positions)), "extra_2"]
+    every = {"extra_1": 5.0, "extra_2": -5.0, **positions}
+    msg = JointState()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 10**9)
+    msg.name = names
+    msg.position = [every[name] for name in names]
+    msg.velocity = [(velocities or {}).get(name, 0.0) for name in names]
+    msg.effort = [float("nan")] * len(names)  # not an interface the controller reads
+    return msg
+
+
+class Probe:
+    """The test's side: joint states out; commands, controller state and status in."""
+
+    def __init__(self, ros: RosTestNode) -> None:
+        self.ros = ros
+        self.states = ros.publisher(JointState, "/joint_states")
+        self.trajectories = ros.publisher(JointTrajectoryMsg, f"{NS}/joint_trajectory")
+        self._subscriptions: list[Any] = []
+        self.commands = self._subscribe(Float64MultiArray, COMMANDS)
+        self.controller_state = self._subscribe(Float64MultiArray, f"{NS}/controller_state")
+        self.status = self._subscribe(String, f"{NS}/trajectory_status", QoSProfile(
+            depth=10, reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self.stamp_ns = 1_000_000_000
+
+    def _subscribe(self, msg_type: Any, topic: str, qos: Any = 10) -> Collector:
+        collector = Collector()
+        self._subscriptions.append(
+            self.ros.node.create_subscription(msg_type, topic, collector, qos))
+        return collector
+
+    def wait_for_controller(self, process: NodeProcess) -> None:
+        """Until every topic is matched with the controller, as seen from this side."""
+        wait_for(lambda: self.states.get_subscription_count() > 0
+                 and self.trajectories.get_subscription_count() > 0
+                 and all(s.get_publisher_count() > 0 for s in self._subscriptions), STARTUP_S,
+                 message=lambda: f"the controller's topics\n{process.output()}")
+
+    def publish_state(self, positions: dict[str, float], **kwargs: Any) -> None:
+        self.stamp_ns += 10_000_000
+        self.states.publish(joint_state(self.stamp_ns, positions, **kwargs))
+
+    def step(self, positions: dict[str, float]) -> np.ndarray:
+        """Publish one state (again, while discovery completes) and return its command."""
+        count = len(self.commands)
+        deadline = time.monotonic() + WAIT_S
+        while len(self.commands) == count:
+            assert time.monotonic() < deadline, "no command for the joint state"
+            self.publish_state(positions)
+            with contextlib.suppress(TimeoutError):
+                wait_for(lambda: len(self.commands) > count, 0.5)
+        return np.array(self.commands.messages[-1].data)
+
+    def stream_until_effort(self) -> None:
+        """Publish moving states every 20 ms until a non-zero command arrives."""
+        deadline = time.monotonic() + WAIT_S
+        k = 0
+        while not (self.commands.messages and any(self.commands.messages[-1].data)):
+            assert time.monotonic() < deadline, "no non-zero command"
+            k += 1
+            self.publish_state({"joint_a": 0.01 * k, "joint_b": -0.01 * k})
+            with contextlib.suppress(TimeoutError):
+                wait_for(lambda: False, 0.02)
+
+    def last_state(self) -> dict[str, np.ndarray]:
+        """The controller state of the last joint state published."""
+        def latest() -> dict[str, np.ndarray] | None:
+            if not self.controller_state.messages:
+                return None
+            state = unpack(self.controller_state.messages[-1].data, len(JOINTS))
+            return state if state["stamp"][0] == self.stamp_ns * 1e-9 else None
+        return wait_for(latest, WAIT_S, message="the controller state of the last step")
+
+    def send(self, msg: JointTrajectoryMsg) -> dict[str, Any]:
+        """Publish a trajectory (again, while discovery completes) and return the status."""
+        count = len(self.status)
+        deadline = time.monotonic() + WAIT_S
+        while len(self.status) == count:
+            assert time.monotonic() < deadline, "no trajectory status"
+            self.trajectories.publish(msg)
+            with contextlib.suppress(TimeoutError):
+                wait_for(lambda: len(self.status) > count, 1.0)
+        return json.loads(self.status.messages[count].data)
+
+    def set_parameters(self, **values: Any) -> list[tuple[bool, str]]:
+        client = self.ros.node.create_client(SetParameters, f"{NS}/set_parameters")
+        try:
+            assert client.wait_for_service(timeout_sec=WAIT_S)
+            request = SetParameters.Request(parameters=[
+                Parameter(name.replace("__", "."), value=value).to_parameter_msg()
+                for name, value in values.items()])
+            future = client.call_async(request)
+            wait_for(future.done, WAIT_S, message="the set_parameters response")
+            return [(r.successful, r.reason) for r in future.result().results]
+        finally:
+            self.ros.node.destroy_client(client)
+
+
+def trajectory_msg(joints: Sequence[str], points: Sequence[tuple[float, Sequence[float]]],
+                   stamp_ns: int = 0) -> JointTrajectoryMsg:
+    msg = JointTrajectoryMsg(joint_names=list(joints))
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 10**9)
+    for time_from_start, positions in points:
+        point = JointTrajectoryPoint(positions=list(positions))
+        point.time_from_start.sec, point.time_from_start.nanosec = divmod(
+            round(time_from_start * 1e9), 10**9)
+        msg.points.append(point)
+    return msg
+
+
+def test_commands_in_joints_order_hold_and_live_retune(tmp_path):
+    with controller(tmp_path) as process, RosTestNode("controller_probe") as ros:
+        probe = Probe(ros)
+        probe.wait_for_controller(process)
+        first = {"joint_a": 0.1, "joint_b": -0.2}
+        np.testing.assert_allclose(probe.step(first), [0.0, 0.0])  # holds where it is
+        moved = {"joint_a": 0.11, "joint_b": -0.22}
+        effort = probe.step(moved)
+        assert effort.shape == (2,)
+        # joints order, not the message's: kp = (10, 1000), error = hold - q
+        np.testing.assert_allclose(effort, [10.0 * -0.01, 1000.0 * 0.02], rtol=1e-9)
+        state = probe.last_state()
+        np.testing.assert_allclose(state["reference_position"], [0.1, -0.2])
+        np.testing.assert_allclose(state["error"], [-0.01, 0.02], rtol=1e-9)
+        np.testing.assert_allclose(state["effort"], effort)
+        layout = probe.controller_state.messages[-1].layout.dim
+        assert [(d.label, d.size) for d in layout] == [("field", len(FIELDS)), ("joint", 2)]
+
+        # live retune: accepted gains act on the next step
+        assert probe.set_parameters(pid__kp=[20.0, 1000.0]) == [(True, "")]
+        np.testing.assert_allclose(probe.step(moved), [20.0 * -0.01, 1000.0 * 0.02], rtol=1e-9)
+        # refused with the reason; the running gains stay
+        for values, reason in [
+            ({"pid__kp": [1.0]}, "'pid.kp' must have 2 values"),
+            ({"pid__kp": [-1.0, 1.0]}, "kp must be finite and positive"),
+            ({"pid__kp": "high"}, "Wrong parameter type"),
+            ({"law": "ctc"}, "law 'ctc' needs parameter 'ctc.kp'"),
+            ({"state_timeout": 0.0}, "'state_timeout' must be > 0"),
+            ({"joints": ["joint_a"]}, "read-only parameter: joints"),
+            ({"command_topic": "/elsewhere"}, "read-only parameter: command_topic"),
+        ]:
+            [(successful, why)] = probe.set_parameters(**values)
+            assert not successful and reason in why, (values, why)
+        np.testing.assert_allclose(probe.step(moved), [20.0 * -0.01, 1000.0 * 0.02], rtol=1e-9)
+
+        # a non-finite torque: zero effort, then the next state is held
+        assert probe.set_parameters(pid__kp=[1e308, 1e308]) == [(True, "")]
+        np.testing.assert_array_equal(probe.step({"joint_a": 10.0, "joint_b": -10.0}), [0, 0])
+        np.testing.assert_array_equal(probe.step({"joint_a": 1.0, "joint_b": 2.0}), [0, 0])
+        np.testing.assert_allclose(probe.last_state()["reference_position"], [1.0, 2.0])
+
+        # bad joint states are skipped with the reason (one at a time: the controller
+        # keeps only the newest state)
+        count, last_stamp = len(probe.commands), probe.stamp_ns
+        for publish, reason in [
+            (lambda: probe.publish_state({"joint_a": 0.1}), "lacks joints ['joint_b']"),
+            (lambda: probe.publish_state({"joint_a": float("nan"), "joint_b": 0.0}),
+             "non-finite positions or velocities"),
+            (lambda: probe.states.publish(joint_state(last_stamp, {"joint_a": 1.0,
+                                                                   "joint_b": 2.0})),
+             "does not advance"),
+        ]:
+            publish()
+            wait_for(lambda: reason in process.stderr(), WAIT_S, message=reason)
+        probe.step({"joint_a": 1.0, "joint_b": 2.0})
+        assert len(probe.commands) == count + 1
+        probe.last_state()  # of the good state
+    assert "non-finite torque" in process.output()
+
+
+def test_trajectory_status_and_the_tools(tmp_path):
+    with controller(tmp_path) as process, RosTestNode("trajectory_probe") as ros:
+        probe = Probe(ros)
+        probe.wait_for_controller(process)
+        status = probe.send(trajectory_msg(["joint_b", "joint_a"],
+                                           [(0.5, [0.1, 0.2]), (1.0, [0.3, 0.4])]))
+        assert status["accepted"] and status["reason"] == ""
+        assert status["joints"] == list(JOINTS) and status["points"] == 2
+        assert status["duration"] == 1.0 and status["start_ns"] == status["stamp_ns"]
+        for msg, reason in [
+            (trajectory_msg(["joint_a", "joint_c"], [(1.0, [0.0, 0.0])]), "unknown joints ['joint_c']"),
+            (trajectory_msg(JOINTS, [(1.0, [0.0, 0.0]), (1.0, [0.1, 0.1])]), "strictly increasing"),
+            # stamped 1 s after the epoch: long over
+            (trajectory_msg(JOINTS, [(1.0, [0.0, 0.0])], stamp_ns=10**9), "in the past"),
+        ]:
+            status = probe.send(msg)
+            assert not status["accepted"] and reason in status["reason"], status
+
+        # send_trajectory: a file, the command line, a rejection, a bad file
+        good = tmp_path / "good.yaml"
+        good.write_text("joint_names: [joint_a, joint_b]\n"
+                        "points: [{time_from_start: 1.0, positions: [0.5, 0.5]}]\n")
+        runs = {
+            "file": [str(good)],
+            "points": ["--joints", "joint_a", "joint_b", "--point", "0.5", "0.1", "-0.2",
+                       "--velocities", "0", "0", "--point", "1.0", "0.2", "-0.3"],
+            "rejected": ["--joints", "joint_a", "joint_z", "--point", "1.0", "0.1", "0.2"],
+            "bad file": [str(tmp_path / "missing.yaml")],
+        }
+        # all at once, with reference_node (the paper trajectory, then exit): each sender
+        # must tell its own verdict from the others'
+        count = len(probe.status)
+        reference = start_node(REFERENCE + ["--ros-args", "-p", "joints:=[joint_a, joint_b]",
+                                            "-p", "duration:=2.0"],
+                               name="reference_node", log_dir=tmp_path)
+        started = {name: subprocess.Popen(SEND + argv + ["--timeout", str(WAIT_S)],
+                                          env=ros_env(), stdout=subprocess.PIPE,
+                                          stderr=subprocess.PIPE, text=True)
+                   for name, argv in runs.items()}
+        done = {}
+        try:
+            for name, sender in started.items():
+                stdout, stderr = sender.communicate(timeout=STARTUP_S + WAIT_S)
+                done[name] = subprocess.CompletedProcess(sender.args, sender.returncode,
+                                                         stdout, stderr)
+            wait_for(lambda: not reference.running(), STARTUP_S,
+                     message=lambda: f"reference_node to exit\n{reference.output()}")
+        finally:
+            for sender in started.values():
+                sender.kill()
+                sender.wait()
+            result = stop(reference)
+        assert done["file"].returncode == 0, done["file"]
+        assert "accepted: 1 points over 1.0 s" in done["file"].stdout
+        assert done["points"].returncode == 0, done["points"]
+        assert "accepted: 2 points" in done["points"].stdout
+        assert done["rejected"].returncode == 1, done["rejected"]
+        assert "rejected: unknown joints ['joint_z']" in done["rejected"].stderr
+        assert done["bad file"].returncode == 2
+        assert "cannot read trajectory file" in done["bad file"].stderr
+        assert result.returncode == 0, result.output
+        statuses = [json.loads(m.data) for m in probe.status.wait_for_count(count + 4)[count:]]
+        [paper] = [s for s in statuses if s["request"]["points"] == 11]
+        assert paper["accepted"] and paper["duration"] == 2.0
+    assert "trajectory accepted: 11 points over 2.000 s" in process.output()
+
+
+def test_state_timeout_publishes_zero_once_and_resumes(tmp_path):
+    with controller(tmp_path, params_yaml(state_timeout=0.3)) as process, \
+            RosTestNode("timeout_probe") as ros:
+        probe = Probe(ros)
+        probe.wait_for_controller(process)
+        probe.stream_until_effort()
+        count = len(probe.commands)
+        # no more states: after state_timeout (0.3 s), one zero command
+        wait_for(lambda: len(probe.commands) > count, WAIT_S, message="the timeout's command")
+        np.testing.assert_array_equal(probe.commands.messages[-1].data, [0.0, 0.0])
+        with contextlib.suppress(TimeoutError):  # and only one, however long it waits
+            wait_for(lambda: len(probe.commands) > count + 1, 1.0)
+        assert len(probe.commands) == count + 1
+        # states again: the trajectory and TDE memory were reset, it holds the new position
+        np.testing.assert_allclose(probe.step({"joint_a": 0.5, "joint_b": -0.5}), [0.0, 0.0])
+        np.testing.assert_allclose(probe.last_state()["reference_position"], [0.5, -0.5])
+    assert "state_timeout 0.3 s" in process.output()
+    assert "joint states are back" in process.output()
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_signal_publishes_zero_effort_then_exits(tmp_path, sig):
+    with controller(tmp_path) as process, RosTestNode("stop_probe") as ros:
+        probe = Probe(ros)
+        probe.wait_for_controller(process)
+        probe.stream_until_effort()
+        count = len(probe.commands)
+        result = stop(process, sig)
+        assert result.returncode == 0 and not result.killed, result.output
+        probe.commands.wait_for_count(count + 1)
+        np.testing.assert_array_equal(probe.commands.messages[-1].data, [0.0, 0.0])
+    assert "stopped with zero effort" in result.stderr
+
+
+NTSMC = """
+    law: ntsmc
+    lambda: [1.0, 1.0]
+    mbar: [1.0, 1.0]
+    ntsmc: {k_sw: [1.0, 1.0]}
+"""
+
+
+@pytest.mark.parametrize("text, named", [
+    (params_yaml(NTSMC.replace("lambda: [1.0, 1.0]", "lambda: [1.1]")),
+     "'lambda' must have 2 values"),
+    (params_yaml(PID + "    period: 1\n"), "'period'"),
+    (params_yaml(NTSMC.replace("    ntsmc: {k_sw: [1.0, 1.0]}\n", "")),
+     "needs parameter 'ntsmc.k_sw'"),
+    (params_yaml(NTSMC + "    acceleration_filter: -1.0\n"), "acceleration_filter"),
+    (params_yaml(PID, state_timeout=0.0), "'state_timeout' must be > 0"),
+], ids=["length", "type", "missing", "law check", "node setting"])
+def test_invalid_parameters_exit_non_zero_naming_the_parameter(tmp_path, text, named):
+    process = start_node(CONTROLLER + ["--ros-args", "--params-file",
+                                       str(write_params(tmp_path, text))],
+                         name="controller_node", log_dir=tmp_path)
+    try:
+        wait_for(lambda: not process.running(), STARTUP_S, message="the controller to exit")
+    finally:
+        result = stop(process)
+    assert result.returncode == 1, result.output
+    assert named in result.stderr, result.stderr
+    assert "Traceback" not in result.output
