@@ -23,6 +23,7 @@ from rbfntsm_controller.trajectory import JointTrajectory, paper_trajectory
 
 from .errors import ConfigError
 from .plant.config import PLANT_NODE_NAME, build_plant, plant_settings
+from .plant.model import WithoutGravity
 from .plant.simulator import ArmSimulator
 
 CONTROLLER_NODE_NAME = "rbfntsm_controller"
@@ -107,7 +108,8 @@ def run_offline(experiment: Experiment, *, law: str | None = None,
     if tuple(params.joints) != arm.joint_names:
         raise ConfigError("offline, the controller must drive all plant joints in model order "
                           f"{list(arm.joint_names)}")
-    core = ControllerCore(params, model=arm)
+    model = WithoutGravity(arm) if simulator.gravity_compensation else arm
+    core = ControllerCore(params, model=model)
     trajectory = experiment.trajectory
     core.set_trajectory(trajectory, now_ns=0)
     period_ns = experiment.period_ns

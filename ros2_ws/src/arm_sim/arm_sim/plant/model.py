@@ -137,3 +137,17 @@ class ArmModel:
         """Kinetic plus potential energy, J."""
         kinetic = pin.computeKineticEnergy(self.model, self.data, q, dq)
         return float(kinetic + pin.computePotentialEnergy(self.model, self.data, q))
+
+
+class WithoutGravity:
+    """The model a controller needs when the driver compensates gravity itself:
+    ``nonlinear_effects`` is ``C(q, dq) dq`` only (computed torque would add G twice)."""
+
+    def __init__(self, arm: ArmModel) -> None:
+        self.arm = arm
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        return self.arm.mass_matrix(q)
+
+    def nonlinear_effects(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        return self.arm.coriolis(q, dq)
