@@ -30,7 +30,7 @@ MAX_ERROR = {  # rad, worst joint, whole demo trajectory (docs/results.md: measu
             "pid": 0.003},
     # ctc's model includes G and the Panda plant compensates gravity too (as Franka's
     # driver): it compensates gravity twice, which its PD partly rejects.
-    "panda": {"ntsmc": 0.006, "stw": 0.004, "rbfntsmstw": 0.006, "tdc": 0.004, "ctc": 0.04,
+    "panda": {"ntsmc": 0.006, "stw": 0.004, "rbfntsmstw": 0.006, "tdc": 0.004, "ctc": 3e-4,
               "pid": 5e-4},
 }
 
