@@ -8,7 +8,6 @@ with deadlines; the plant is stopped (SIGINT, then SIGKILL) in ``finally``.
 from __future__ import annotations
 
 import math
-import os
 import signal
 import subprocess
 import time
@@ -29,14 +28,12 @@ from std_msgs.msg import Float64MultiArray
 from arm_sim.plant.config import build_plant, plant_settings
 from arm_sim.tools.processes import resolve_executable
 
+from ros_processes import ros_env, session_domain_id
+
 pytestmark = pytest.mark.ros
 
 STARTUP_S = 30.0
 """Deadline for a node to come up (Python + Pinocchio start-up on a busy machine)."""
-
-
-def domain_id() -> int:
-    return int(os.environ.get("ROS_DOMAIN_ID") or os.getpid() % 100 + 1)
 
 
 class State(NamedTuple):
@@ -53,7 +50,7 @@ class Probe:
 
     def __init__(self, on_state: Callable[["Probe", State], None] | None = None) -> None:
         self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain_id(),
+        rclpy.init(context=self.context, domain_id=session_domain_id(),
                    signal_handler_options=SignalHandlerOptions.NO)
         self.node = Node("plant_probe", context=self.context)
         reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -105,8 +102,7 @@ class Plant:
             arguments += ["-p", f"{name}:={text}"]
         self.log_path = log_path
         self._log = open(log_path, "wb")
-        env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id()), PYTHONUNBUFFERED="1",
-                   RCUTILS_COLORIZED_OUTPUT="0")
+        env = ros_env({"RCUTILS_COLORIZED_OUTPUT": "0"})
         self.process = subprocess.Popen(
             [str(resolve_executable("arm_sim", "plant_node")), "--ros-args", *arguments],
             stdout=self._log, stderr=subprocess.STDOUT, env=env)

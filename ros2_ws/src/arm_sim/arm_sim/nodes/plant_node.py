@@ -11,13 +11,14 @@ Two ways to advance time:
   publishes the state stamped with the node clock. No command for
   ``command_timeout`` -> zero effort, as a driver would.
 - lockstep (``lockstep: true``): the plant is the time source. It publishes state k
-  stamped k * period (integer ns, as ``run_offline``), waits for the one command the
-  controller sends in answer, steps by the period and publishes state k + 1. A run
-  is deterministic and as fast as the middleware allows.
+  stamped ``start_time`` + k * period (integer ns, as ``run_offline``'s k * period),
+  waits for the one command the controller sends in answer, steps by the period and
+  publishes state k + 1. A run is deterministic and as fast as the middleware allows.
 
 ``publish_clock: true`` publishes ``/clock`` with the simulation time (and stamps
-states with it). ``stop_after`` ends the node (exit 0) after the command for the
-last state before that simulated time has been applied.
+states with it). ``stop_after`` ends the node (exit 0) once the command for the last
+state before that much simulated time has been applied; a diverged (non-finite)
+arm ends it with exit status 3.
 """
 
 from __future__ import annotations
@@ -96,6 +97,7 @@ class PlantNode(Node):
         self.command_timeout_ns = round(settings["command_timeout"] * 1e9)
         self.watchdog_ns = round(settings["lockstep_watchdog"] * 1e9)
         self.wait_for_subscribers: int = settings["wait_for_subscribers"]
+        self.start_ns = round(settings["start_time"] * 1e9)
         # States 0 .. last_state - 1 are published, as run_offline's end_ns // period_ns.
         stop_ns = round(settings["stop_after"] * 1e9)
         self.last_state: int | None = stop_ns // self.period_ns if stop_ns > 0 else None
@@ -226,7 +228,8 @@ class PlantNode(Node):
             self._publish_state(again=True)
 
     def _sim_ns(self) -> int:
-        return self._k * self.period_ns
+        """State k's time: integer ns, as run_offline's k * period_ns (plus start_time)."""
+        return self.start_ns + self._k * self.period_ns
 
     def _advance(self) -> None:
         """Apply the held command for one period; finish after the last state."""
@@ -240,7 +243,7 @@ class PlantNode(Node):
             self.finished.set_result(DIVERGED_EXIT_CODE)
         elif self.last_state is not None and self._k >= self.last_state:
             self.get_logger().info(f"stop_after reached: {self._k} states in "
-                                   f"{self._sim_ns() * 1e-9:.3f} s of simulated time")
+                                   f"{self._k * self.period_ns * 1e-9:.3f} s of simulated time")
             self._timer.cancel()
             self.finished.set_result(0)
 

@@ -49,8 +49,11 @@ PLANT_SCHEMA: tuple[ParameterSpec, ...] = (
                   "lockstep: republish the current state when no command arrived for this "
                   "long (wall clock), s"),
     ParameterSpec("stop_after", "double", 0.0,
-                  "exit once the command for the last state before this simulated time is "
-                  "applied, s (0: never)"),
+                  "exit once the command for the last state before this much simulated time "
+                  "is applied, s (0: never)"),
+    ParameterSpec("start_time", "double", 0.0,
+                  "lockstep / publish_clock: simulated time of the first state, s (states are "
+                  "stamped start_time + k / rate)"),
 )
 
 
@@ -69,6 +72,8 @@ def plant_settings(parameters: Mapping[str, Any]) -> dict[str, Any]:
         raise PlantError(f"'lockstep_watchdog' must be > 0 s, got {values['lockstep_watchdog']}")
     if not values["stop_after"] >= 0:
         raise PlantError(f"'stop_after' must be >= 0 s (0: never), got {values['stop_after']}")
+    if not values["start_time"] >= 0:
+        raise PlantError(f"'start_time' must be >= 0 s, got {values['start_time']}")
     return values
 
 

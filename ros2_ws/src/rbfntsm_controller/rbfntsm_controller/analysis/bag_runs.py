@@ -6,8 +6,12 @@ the criteria need: the step's stamp, the reference, the error and the effort. So
 the Run of a bag has one sample per control step, timed by the joint-state stamps
 the controller saw, exactly as ``run_offline`` times its samples:
 
-- ``times`` = the ``stamp`` field (s), ``reference`` = ``reference_position``,
-  ``position`` = reference - ``error``, ``effort`` = ``effort``;
+- ``times`` = the ``stamp`` field, in s from the run's origin: the start of the
+  trajectory the controller accepted (``start_ns`` of the last accepted
+  ``~/trajectory_status`` in the bag), or 0 when the bag has none; computed in
+  integer ns, so sim-time stamps give exactly ``run_offline``'s ``k * period``;
+- ``reference`` = ``reference_position``, ``position`` = reference - ``error``,
+  ``effort`` = ``effort``;
 - joint names: the bag's custom data (the controller's parameter YAML), else the
   names in ``/joint_states`` when they are as many, else ``joint0..``;
 - the law: custom data ``law``, else the parameters' ``law``, else ``unknown``;
@@ -17,6 +21,7 @@ the controller saw, exactly as ``run_offline`` times its samples:
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 from typing import Any
@@ -31,20 +36,24 @@ from ..params import DEFAULT_NODE_NAME
 from .runs import Run
 
 CONTROLLER_STATE_TOPIC = f"/{DEFAULT_NODE_NAME}/controller_state"
+TRAJECTORY_STATUS_TOPIC = f"/{DEFAULT_NODE_NAME}/trajectory_status"
 JOINT_STATES_TOPIC = "/joint_states"
 
 PARAMS_KEY = "controller_params"
 """Custom-data key of the controller's parameter YAML (``ControllerParams.to_yaml()``)."""
 LAW_KEY = "law"
-VERSION_KEY = "rbfntsm_version"
 
 DIVERGENCE_ERROR = np.pi
 """|q_d - q| beyond this (rad) marks a run diverged; arm_sim.experiment uses the same."""
 
 
-def run_from_bag(path: str | os.PathLike[str], *, topic: str = CONTROLLER_STATE_TOPIC) -> Run:
+def run_from_bag(path: str | os.PathLike[str], *, origin_ns: int | None = None,
+                 duration: float | None = None, topic: str = CONTROLLER_STATE_TOPIC) -> Run:
     """The Run recorded in the bag at ``path`` (a directory or a storage file).
 
+    ``origin_ns``: time 0 of the run on the controller's clock (default: the
+    recorded trajectory start, see the module docstring). ``duration``: keep only
+    the steps with ``0 <= t < duration`` s, as ``run_offline(duration=...)``.
     Raises BagError for a path that is not a readable bag, or a bag without
     controller-state messages (the message says which topics it has).
     """
@@ -55,7 +64,9 @@ def run_from_bag(path: str | os.PathLike[str], *, topic: str = CONTROLLER_STATE_
                        f"evaluate (topics: {', '.join(sorted(topics)) or 'none'})")
     custom = bag_custom_data(path)
     params = _params_from_custom_data(custom)
-    stamps: list[float] = []
+    if origin_ns is None:
+        origin_ns = trajectory_start_ns(path) or 0
+    stamps: list[int] = []
     rows: list[dict[str, np.ndarray]] = []
     n_joints: int | None = None
     for _, _, msg in read_bag(path, [topic]):
@@ -66,14 +77,21 @@ def run_from_bag(path: str | os.PathLike[str], *, topic: str = CONTROLLER_STATE_
             fields = unpack(data, n_joints)
         except ValueError as exc:
             raise BagError(f"bag {path}: {topic}: {exc}") from None
-        stamps.append(float(fields["stamp"][0]))
+        # the field is stamp_ns * 1e-9: back to the integer ns it came from
+        stamps.append(round(float(fields["stamp"][0]) * 1e9))
         rows.append(fields)
     if not rows:
         raise BagError(f"bag {path} has a {topic} topic but no messages on it")
     # Bag order is receive order; the control steps are ordered by their stamps.
     order = np.argsort(np.asarray(stamps), kind="stable")
     unique = [int(i) for k, i in enumerate(order) if k == 0 or stamps[i] != stamps[order[k - 1]]]
-    times = np.array([stamps[i] for i in unique])
+    if duration is not None:
+        end_ns = round(duration * 1e9)
+        unique = [i for i in unique if 0 <= stamps[i] - origin_ns < end_ns]
+        if not unique:
+            raise BagError(f"bag {path} has no control step in the first {duration:g} s "
+                           "of the trajectory")
+    times = np.array([(stamps[i] - origin_ns) * 1e-9 for i in unique])
     reference = np.array([rows[i]["reference_position"] for i in unique])
     error = np.array([rows[i]["error"] for i in unique])
     effort = np.array([rows[i]["effort"] for i in unique])
@@ -81,6 +99,23 @@ def run_from_bag(path: str | os.PathLike[str], *, topic: str = CONTROLLER_STATE_
     law = custom.get(LAW_KEY) or str(params.get("law") or "unknown")
     run = Run(law, joints, times, reference - error, reference, effort)
     return _cut_at_divergence(run, error)
+
+
+def trajectory_start_ns(path: str | os.PathLike[str]) -> int | None:
+    """``start_ns`` of the last accepted trajectory status recorded in the bag, or None."""
+    path = Path(path)
+    if TRAJECTORY_STATUS_TOPIC not in bag_topics(path):
+        return None
+    start = None
+    for _, _, msg in read_bag(path, [TRAJECTORY_STATUS_TOPIC]):
+        try:
+            status = json.loads(msg.data)
+        except (json.JSONDecodeError, TypeError):
+            continue
+        if isinstance(status, dict) and status.get("accepted") and \
+                isinstance(status.get("start_ns"), int):
+            start = status["start_ns"]
+    return start
 
 
 def _joint_count(msg: Any, data: np.ndarray, path: Path) -> int:
