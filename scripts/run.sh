@@ -11,8 +11,8 @@ bash "$REPO/scripts/setup.sh"
 source "$REPO/scripts/env.sh"
 
 cd "$REPO"
-if ! command -v rbfntsm-experiment >/dev/null 2>&1; then
-    echo "[run] rbfntsm-experiment is not installed (ros2_ws/install/arm_sim/lib/arm_sim/)" >&2
+if ! command -v rbfntsm-run >/dev/null 2>&1; then
+    echo "[run] rbfntsm-run is not installed (ros2_ws/install/arm_sim/lib/arm_sim/)" >&2
     exit 127
 fi
-exec rbfntsm-experiment --config config/paper_2dof_stable.yaml --law all --out results/paper_2dof_stable "$@"
+exec rbfntsm-run --config config/paper_2dof_stable.yaml --law ntsmc,rbfntsmstw --out results/closed_loop "$@"
