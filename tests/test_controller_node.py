@@ -18,7 +18,9 @@ from typing import Any, Iterator, Sequence
 
 import numpy as np
 import pytest
+from builtin_interfaces.msg import Time
 from rcl_interfaces.srv import SetParameters
+from rosgraph_msgs.msg import Clock
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -316,6 +318,32 @@ def test_trajectory_status_and_the_tools(tmp_path):
         [paper] = [s for s in statuses if s["request"]["points"] == 11]
         assert paper["accepted"] and paper["duration"] == 2.0
     assert "trajectory accepted: 11 points over 2.000 s" in process.output()
+
+
+def test_trajectories_start_on_sim_time(tmp_path):
+    process = start_node(CONTROLLER + ["--ros-args", "--params-file",
+                                       str(write_params(tmp_path, params_yaml())),
+                                       "-p", "use_sim_time:=true"],
+                         name="controller_node", log_dir=tmp_path)
+    try:
+        with RosTestNode("clock_probe") as ros:
+            probe = Probe(ros)
+            probe.wait_for_controller(process)
+            msg = trajectory_msg(JOINTS, [(1.0, [0.0, 0.0])])
+            status = probe.send(msg)  # no /clock yet: the start is unknown
+            assert not status["accepted"] and "clock has not started" in status["reason"]
+            clock = ros.publisher(Clock, "/clock")
+            ros.wait_for_subscribers(clock)
+
+            def stamped_on_sim_time() -> bool:
+                # /clock is best effort for rclpy's time source: publish until it is heard
+                clock.publish(Clock(clock=Time(sec=100)))
+                return probe.send(msg)["stamp_ns"] == 100 * 10**9
+
+            wait_for(stamped_on_sim_time, WAIT_S, message="a status stamped with the sim time")
+            assert json.loads(probe.status.messages[-1].data)["start_ns"] == 100 * 10**9
+    finally:
+        stop(process)
 
 
 def test_state_timeout_publishes_zero_once_and_resumes(tmp_path):
