@@ -263,9 +263,13 @@ class ControllerNode(Node):
     def stop(self) -> None:
         """Zero effort, as JointGroupEffortController on deactivation; call before shutdown."""
         self._command_pub.publish(self._zero)
-        if not self._command_pub.wait_for_all_acked(Duration(seconds=ZERO_ACK_TIMEOUT_S)):
-            self.get_logger().warning("final zero effort not acknowledged by every subscriber")
-        self.get_logger().info(f"stopped with zero effort; {self._steps.summary()}")
+        acked = self._command_pub.wait_for_all_acked(Duration(seconds=ZERO_ACK_TIMEOUT_S))
+        # A subscriber that exited first (the plant at the end of a run) never acknowledges.
+        self.get_logger().info(
+            "stopped with zero effort"
+            + ("" if acked else f" (not acknowledged by every subscriber within "
+                                f"{ZERO_ACK_TIMEOUT_S} s: one may have exited)")
+            + f"; {self._steps.summary()}")
 
 
 def main(args: list[str] | None = None) -> None:
