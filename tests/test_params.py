@@ -133,3 +133,14 @@ def test_the_published_config_keeps_the_papers_values():
     assert params["rbfntsmstw.nodes1"] == (18, 15)
     assert params["rbfntsmstw.nodes2"] == (25, 25)
     assert params["rbfntsmstw.sigma1"] == (0.2, 0.2)
+
+
+@pytest.mark.parametrize("law, gains", [
+    ("pid", {"pid.kp": [1.0, 1.0], "pid.ki": [0.0, 0.0], "pid.kd": [0.1, 0.1],
+             "pid.k_ff": [0.0, 0.0]}),
+])
+def test_laws_without_tde_need_no_mbar_nor_lambda(law, gains):
+    params = from_parameters({"law": law, "joints": ["a", "b"], **gains})
+    assert make_law(params).name == law
+    with pytest.raises(ParameterError, match="'mbar' is not set"):
+        params.mbar

@@ -242,7 +242,9 @@ class ControllerParams:
 
     @property
     def mbar(self) -> np.ndarray:
-        """Mbar as an (n, n) matrix."""
+        """Mbar as an (n, n) matrix (ParameterError if the parameter is not set)."""
+        if self.values["mbar"] is None:
+            raise ParameterError("parameter 'mbar' is not set")
         values = np.asarray(self.values["mbar"], dtype=float)
         n = self.n_joints
         return np.diag(values) if values.size == n else values.reshape(n, n)

@@ -21,8 +21,8 @@ def make_law(params: ControllerParams, *, law: str | None = None,
     if name != params.law:
         params = params.with_values({"law": name})
     limits = params["effort_limits"] or None
-    tde = dict(mbar=params.mbar, acceleration_filter=params["acceleration_filter"],
-               effort_limits=limits)
+    tde = dict(mbar=params.mbar if params["mbar"] is not None else None,
+               acceleration_filter=params["acceleration_filter"], effort_limits=limits)
     sliding = dict(lambda_=params["lambda"], gamma=params.gamma, **tde) \
         if params["lambda"] is not None else None
     try:
