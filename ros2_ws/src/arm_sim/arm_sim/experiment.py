@@ -17,9 +17,10 @@ import numpy as np
 from rbfntsm_controller.analysis.runs import Run
 from rbfntsm_controller.core import ControllerCore
 from rbfntsm_controller.errors import NonFiniteOutputError
-from rbfntsm_controller.params import (ControllerParams, ParameterSpec, from_parameters,
-                                       load_parameter_file, parse_parameters)
-from rbfntsm_controller.trajectory import JointTrajectory, paper_trajectory
+from rbfntsm_controller.params import ControllerParams, from_parameters, load_parameter_file
+from rbfntsm_controller.reference import NODE_NAME as REFERENCE_NODE_NAME
+from rbfntsm_controller.reference import reference_settings, reference_trajectory
+from rbfntsm_controller.trajectory import JointTrajectory
 
 from .errors import ConfigError
 from .plant.config import PLANT_NODE_NAME, build_plant, plant_settings
@@ -27,17 +28,6 @@ from .plant.model import WithoutGravity
 from .plant.simulator import ArmSimulator
 
 CONTROLLER_NODE_NAME = "rbfntsm_controller"
-REFERENCE_NODE_NAME = "reference_node"
-
-REFERENCE_SCHEMA: tuple[ParameterSpec, ...] = (
-    ParameterSpec("trajectory", "string", "paper", "'paper' (eq. 33) or a trajectory YAML path"),
-    ParameterSpec("joints", "string_array", [], "joints of the paper trajectory (empty: the controller's)"),
-    ParameterSpec("duration", "double", 10.0, "paper trajectory duration, s"),
-    ParameterSpec("segments", "integer", 10, "points of the paper trajectory, minus one"),
-    ParameterSpec("start_delay", "double", 0.0, "s between receipt and the trajectory's start"),
-    ParameterSpec("topic", "string", "/rbfntsm_controller/joint_trajectory", "where to send it"),
-    ParameterSpec("exit_after_publish", "bool", True, "exit once the trajectory is sent"),
-)
 
 DIVERGENCE_ERROR = np.pi
 """|q_d - q| beyond this (rad) stops a run as diverged: half a turn off is not tracking."""
@@ -57,16 +47,11 @@ class Experiment(NamedTuple):
 
     @property
     def trajectory(self) -> JointTrajectory:
-        return reference_trajectory(self.reference, self.controller.joints)
-
-
-def reference_trajectory(settings: dict[str, Any], joints: tuple[str, ...]) -> JointTrajectory:
-    """The trajectory the reference node sends, from its settings."""
-    if settings["trajectory"] == "paper":
-        return paper_trajectory(settings["joints"] or joints, settings["duration"],
-                                settings["segments"])
-    from rbfntsm_controller.trajectory_file import load_trajectory_file
-    return load_trajectory_file(settings["trajectory"])
+        """What reference_node sends; the paper trajectory's joints default to the
+        controller's (rbfntsm-run passes them to the node likewise)."""
+        settings = dict(self.reference)
+        settings["joints"] = settings["joints"] or self.controller.joints
+        return reference_trajectory(settings)
 
 
 def load_experiment(path: str | Path, *, law: str | None = None) -> Experiment:
@@ -85,7 +70,7 @@ def load_experiment(path: str | Path, *, law: str | None = None) -> Experiment:
     reference = dict(sections.get(REFERENCE_NODE_NAME, {}))
     reference.pop("use_sim_time", None)
     return Experiment(path, from_parameters(controller), plant_settings(plant),
-                      parse_parameters(REFERENCE_SCHEMA, reference, "reference"))
+                      reference_settings(reference))
 
 
 def run_offline(experiment: Experiment, *, law: str | None = None,

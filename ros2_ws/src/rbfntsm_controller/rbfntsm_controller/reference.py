@@ -1,0 +1,52 @@
+"""The reference node's settings and the trajectory they describe, without ROS.
+
+Shared by ``reference_node`` and the offline experiment, which reads the same
+``reference_node`` section of an experiment YAML.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+from .errors import ParameterError
+from .params import ParameterSpec, parse_parameters
+from .trajectory import JointTrajectory, paper_trajectory
+from .trajectory_file import load_trajectory_file
+
+NODE_NAME = "reference_node"
+PAPER = "paper"
+
+REFERENCE_SCHEMA: tuple[ParameterSpec, ...] = (
+    ParameterSpec("trajectory", "string", PAPER,
+                  "'paper' (eq. 33) or the path of a YAML trajectory file"),
+    ParameterSpec("joints", "string_array", [], "joints of the paper trajectory"),
+    ParameterSpec("duration", "double", 10.0, "duration of the paper trajectory, s"),
+    ParameterSpec("segments", "integer", 10, "quintic segments of the paper trajectory"),
+    ParameterSpec("start_delay", "double", 0.0,
+                  "start this long after publishing, s (0: header.stamp 0, start on receipt)"),
+    ParameterSpec("topic", "string", "/rbfntsm_controller/joint_trajectory",
+                  "trajectory_msgs/JointTrajectory topic of the controller"),
+    ParameterSpec("exit_after_publish", "bool", True,
+                  "exit once the trajectory is delivered; false: stay and republish on changes"),
+    ParameterSpec("match_timeout", "double", 0.0,
+                  "give up when nobody subscribes within this time, s (0: wait forever)"),
+)
+REFERENCE_SCHEMA_NAMES = frozenset(spec.name for spec in REFERENCE_SCHEMA)
+TRAJECTORY_PARAMETERS = ("trajectory", "joints", "duration", "segments", "start_delay")
+"""Setting one of these at run time publishes the trajectory again."""
+
+
+def reference_trajectory(settings: Mapping[str, Any]) -> JointTrajectory:
+    """The trajectory the settings describe; raises ParameterError or TrajectoryError."""
+    if settings["trajectory"] == PAPER:
+        if not settings["joints"]:
+            raise ParameterError("trajectory 'paper' needs parameter 'joints'")
+        return paper_trajectory(settings["joints"], settings["duration"], settings["segments"])
+    return load_trajectory_file(settings["trajectory"])
+
+
+def reference_settings(values: Mapping[str, Any]) -> dict[str, Any]:
+    settings = parse_parameters(REFERENCE_SCHEMA, values, NODE_NAME)
+    if settings["start_delay"] < 0:
+        raise ParameterError(f"'start_delay' must be >= 0 s, got {settings['start_delay']}")
+    return settings
