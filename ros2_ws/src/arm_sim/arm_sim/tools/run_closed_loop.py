@@ -9,12 +9,16 @@ start ``plant_node``, let the run go, stop the nodes with SIGINT and evaluate th
 bag with the code of ``rbfntsm-report``. Node logs go to ``DIR/<law>/logs/``.
 
 Modes:
-    lockstep (default): sim time; the plant publishes state k stamped k * period,
-        steps when the controller's answer is back and exits at ``--duration``, so
-        the run is deterministic and equals ``rbfntsm-experiment`` for the law.
+    lockstep (default): sim time; the plant publishes state k stamped
+        ``LOCKSTEP_START_NS`` + k * period, steps when the controller's answer is
+        back and exits at ``--duration``; the run is deterministic and, timed from
+        the trajectory's start, equals ``rbfntsm-experiment`` for the law.
     wallclock: real time, as with a robot; the plant runs first (a driver is up
         before its controller gets a goal), the trajectory is sent once states
         flow, and the run lasts ``--duration`` s after the controller accepted it.
+
+The bag records the recorder's default topics except the trajectory itself, plus
+``~/trajectory_status`` (which says what was accepted and when it starts).
 
 Prints the table of ``rbfntsm-experiment`` (``--json``: the JSON document) and
 writes ``DIR/time_histories.png``, ``DIR/criteria.png``, ``DIR/results.json``.
@@ -101,9 +105,14 @@ class LawResult(NamedTuple):
     error: str = ""
 
 
+OFFLINE_ONLY_LAWS = ("ctc",)
+"""Laws the controller node refuses: computed torque needs the model, which only the
+offline loop hands it. ``--law all`` leaves them out here."""
+
+
 def parse_laws(text: str, default: str) -> tuple[str, ...]:
     if text == "all":
-        return LAW_NAMES
+        return tuple(law for law in LAW_NAMES if law not in OFFLINE_ONLY_LAWS)
     laws = tuple(law.strip() for law in (text or default).split(",") if law.strip())
     unknown = [law for law in laws if law not in LAW_NAMES]
     if unknown or not laws:
@@ -116,8 +125,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n")[0])
     parser.add_argument("--config", required=True, type=Path, help="experiment parameter YAML")
     parser.add_argument("--law", default="",
-                        help="a law, a comma list (ntsmc,rbfntsmstw) or all "
-                             "(default: the config's law)")
+                        help="a law, a comma list (ntsmc,rbfntsmstw) or all (every law "
+                             "but ctc, which needs the model: offline only; default: the "
+                             "config's law)")
     parser.add_argument("--duration", type=float,
                         help="s of the run (default: the trajectory's end)")
     parser.add_argument("--out", type=Path, default=Path("results/closed_loop"),
@@ -190,10 +200,6 @@ class Monitor(Node):
         return any(info.node_name == node_name
                    for info in self.get_subscriptions_info_by_topic(topic))
 
-    def has_publisher(self, topic: str, node_name: str) -> bool:
-        return any(info.node_name == node_name
-                   for info in self.get_publishers_info_by_topic(topic))
-
 
 class LawRun:
     """One law's closed loop: the nodes, their order, the checks."""
@@ -209,7 +215,6 @@ class LawRun:
         self.bag = self.directory / "bag"
         self.env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), PYTHONUNBUFFERED="1",
                         RCUTILS_COLORIZED_OUTPUT="0")
-        self.env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
         self.domain_id = domain_id
         self.processes: dict[str, NodeProcess] = {}
         self.origin_ns = 0  # the trajectory's start on the controller's clock
@@ -250,10 +255,10 @@ class LawRun:
     def stop_all(self) -> dict[str, int]:
         """SIGINT every node still running: controller first (it sends zero effort),
         then the plant, the recorder last (so it records that)."""
-        codes = {}
-        for name in ("reference", "controller", "plant", "recorder"):
-            if name in self.processes:
-                codes[name] = self.processes[name].stop(STOP_TIMEOUT)
+        order = ("controller", "plant", "recorder")
+        names = [name for name in self.processes if name not in order] + [
+            name for name in order if name in self.processes]  # reference(s) first
+        codes = {name: self.processes[name].stop(STOP_TIMEOUT) for name in names}
         log(f"{self.law}: nodes stopped, exit codes "
             + ", ".join(f"{name} {code}" for name, code in codes.items()))
         return codes
@@ -308,9 +313,9 @@ class LawRun:
                     f"custom_data_file:={params_file}",
                     f"topics:={self._recorded_topics()}",
                     f"custom_data:=['mode={self.args.mode}', 'duration={self.duration:g}']",
-                    # wall-clock bag timestamps: sim time starts at 0, which the
-                    # recorder would take for "no clock yet"; the criteria use the
-                    # controller's own stamp field anyway
+                    # wall-clock bag timestamps: with sim time the recorder drops what
+                    # it gets before its own first /clock (the trajectory status, say);
+                    # the criteria use the controller's stamp field anyway
                     "timestamp_source:=system", sim)
         self._wait(executor, "the controller and the recorder",
                    lambda: (monitor.has_subscriber("/joint_states", CONTROLLER_NODE_NAME)
@@ -345,7 +350,8 @@ class LawRun:
     def _send_reference(self, executor: EventsExecutor, monitor: Monitor, sim: str) -> None:
         for attempt in range(1, REFERENCE_ATTEMPTS + 1):
             known = len(monitor.statuses)
-            reference = self._start("reference", CONTROLLER_PACKAGE, "reference_node", sim,
+            name = "reference" if attempt == 1 else f"reference{attempt}"
+            reference = self._start(name, CONTROLLER_PACKAGE, "reference_node", sim,
                                     *self._reference_joints())
             self._wait(executor, "reference_node to exit", lambda: not reference.running(),
                        STARTUP_TIMEOUT, alive=("controller", "recorder"))
@@ -410,7 +416,7 @@ class LawRun:
         drain = time.monotonic() + DRAIN_TIMEOUT
         while monitor.steps < self.steps and time.monotonic() < drain:
             executor.spin_once(timeout_sec=0.05)
-        executor.spin_once(timeout_sec=0.2)
+        executor.spin_once(timeout_sec=0.2)  # and a little more for the recorder's copy
         log(f"{self.law}: {monitor.steps} steps ({self.duration:g} s simulated) in "
             f"{elapsed:.2f} s from plant start; plant exit {plant.returncode}")
         return plant.returncode
@@ -477,6 +483,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{PROG}: --duration must be > 0 s", file=sys.stderr)
         return 2
     signal.signal(signal.SIGTERM, _interrupt)
+    # the tool's own node must discover as its children do (scripts/env.sh sets it too)
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     try:
         experiment = load_experiment(args.config)
         laws = parse_laws(args.law, experiment.controller.law)
