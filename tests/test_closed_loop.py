@@ -196,10 +196,11 @@ def test_wallclock_over_ros_stays_close_to_offline(tmp_path, experiment):
     expected = offline_summary(experiment, law)
     # The plant steps exactly 10 ms per tick but stamps states with the wall clock,
     # so the controller's period L (from stamps) carries the timer's jitter (std
-    # ~1-4 ms measured at 100 Hz on 2 busy cores), and a state the controller is
+    # 0.4-1.1 ms measured at 100 Hz, p1-p99 7-13 ms), and a state the controller is
     # too busy for is skipped. The torque the trajectory needs barely changes
-    # (IATorque within 2-13 % measured); the errors grow from a very small base
-    # (0.3 mrad offline) but the arm still tracks: max |e| < 10 mrad.
+    # (IATorque within 0.5 % on a quiet machine, 13 % at load 3, measured); the
+    # errors grow from a very small base (0.3 mrad offline, 0.5-4 mrad measured),
+    # so the bound is absolute: the arm still tracks, max |e| < 10 mrad.
     assert not got["diverged"]
     np.testing.assert_allclose(got["iatorque"], expected["iatorque"], rtol=0.25)
     assert max(got["max_abs_error"]) < 0.01
