@@ -28,6 +28,9 @@ REFERENCE_SCHEMA: tuple[ParameterSpec, ...] = (
                   "trajectory_msgs/JointTrajectory topic of the controller"),
     ParameterSpec("exit_after_publish", "bool", True,
                   "exit once the trajectory is delivered; false: stay and republish on changes"),
+    ParameterSpec("wait_for_node", "string", "rbfntsm_controller",
+                  "publish once this node subscribes to topic (a recorder listening is not "
+                  "enough); empty: any subscriber"),
     ParameterSpec("match_timeout", "double", 0.0,
                   "give up when nobody subscribes within this time, s (0: wait forever)"),
 )

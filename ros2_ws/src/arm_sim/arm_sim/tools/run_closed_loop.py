@@ -17,8 +17,9 @@ Modes:
         before its controller gets a goal), the trajectory is sent once states
         flow, and the run lasts ``--duration`` s after the controller accepted it.
 
-The bag records the recorder's default topics except the trajectory itself, plus
-``~/trajectory_status`` (which says what was accepted and when it starts).
+The bag records the recorder's default topics (joint states, commands, the
+trajectory, controller state, clock) plus ``~/trajectory_status`` (which says what
+was accepted and when it starts).
 
 Prints the table of ``rbfntsm-experiment`` (``--json``: the JSON document) and
 writes ``DIR/time_histories.png``, ``DIR/criteria.png``, ``DIR/results.json``.
@@ -381,14 +382,10 @@ class LawRun:
 
     @staticmethod
     def _recorded_topics() -> list[str]:
-        """The recorder's defaults and the trajectory status, but not the trajectory.
-
-        reference_node publishes once any subscriber matched; were the recorder one,
-        the controller could still be unmatched and miss the (volatile) message. The
-        status, recorded instead, says what was accepted and when it starts.
-        """
-        return ([topic for topic in DEFAULT_TOPICS if topic != TRAJECTORY_TOPIC]
-                + [f"{STATUS_TOPIC}:std_msgs/msg/String"])
+        """The recorder's defaults (the trajectory included: replay needs it; the
+        reference node waits for the controller itself, not just any subscriber) and
+        the trajectory status, which says what was accepted and when it starts."""
+        return list(DEFAULT_TOPICS) + [f"{STATUS_TOPIC}:std_msgs/msg/String"]
 
     def _reference_joints(self) -> tuple[str, ...]:
         """The paper trajectory's joints default to the controller's, as offline."""

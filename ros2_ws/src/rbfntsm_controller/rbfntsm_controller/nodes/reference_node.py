@@ -68,15 +68,16 @@ class ReferenceNode(Node):
         if self._trajectory is None:
             return
         waited = time.monotonic() - self._waiting_since
-        if self._publisher.get_subscription_count() == 0:
+        if not self._receiver_matched():
             timeout = self._settings["match_timeout"]
+            receiver = self._settings["wait_for_node"] or "a subscriber"
             if timeout > 0 and waited > timeout:
-                self.get_logger().error(f"nobody subscribed to {self._settings['topic']} "
-                                        f"within {timeout} s")
+                self.get_logger().error(f"{receiver} did not subscribe to "
+                                        f"{self._settings['topic']} within {timeout} s")
                 self.done = self.failed = True
             elif time.monotonic() - self._last_waiting_log > WAITING_LOG_PERIOD_S:
                 self._last_waiting_log = time.monotonic()
-                self.get_logger().info(f"waiting for a subscriber on {self._settings['topic']}")
+                self.get_logger().info(f"waiting for {receiver} on {self._settings['topic']}")
             return
         stamp_ns = 0
         if self._settings["start_delay"] > 0:
@@ -94,6 +95,21 @@ class ReferenceNode(Node):
             if not self._publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S)):
                 self.get_logger().warning("the trajectory was not acknowledged in time")
             self.done = True
+
+    def _receiver_matched(self) -> bool:
+        """The controller (``wait_for_node``) subscribes and our publisher matched it.
+
+        The controller's subscription is volatile: published before it matched, the
+        trajectory would be lost even though another subscriber (a recorder) got it.
+        """
+        matched = self._publisher.get_subscription_count()
+        wanted = self._settings["wait_for_node"]
+        if not wanted or matched == 0:
+            return matched > 0
+        # The graph lists subscriptions as discovered; they are matched when our
+        # publisher counts them all.
+        known = self.get_subscriptions_info_by_topic(self._settings["topic"])
+        return matched >= len(known) and any(info.node_name == wanted for info in known)
 
     def _on_set_parameters(self, parameters: Sequence[Parameter]) -> SetParametersResult:
         changes = {p.name: p.value for p in parameters if p.name in TRAJECTORY_PARAMETERS}
