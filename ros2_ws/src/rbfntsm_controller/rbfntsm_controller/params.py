@@ -32,6 +32,10 @@ LAW_NAMES = ("ntsmc", "stw", "rbfntsmstw", "tdc", "ctc", "pid")
 
 DEFAULT_NODE_NAME = "rbfntsm_controller"
 
+PARAMETERS_TOPIC = "parameters"
+"""``~/parameters`` (std_msgs/String, transient local): a node's parameters in effect,
+as the parameter YAML :func:`parameters_yaml` writes (the controller's and the plant's)."""
+
 
 class ParameterSpec(NamedTuple):
     """One parameter: name (dotted), kind, default (None: required where used), text."""
@@ -185,27 +189,23 @@ def load_parameter_file(path: str | Path) -> dict[str, dict[str, Any]]:
     """
     path = Path(path)
     try:
-        document = yaml.safe_load(path.read_text())
+        text = path.read_text()
     except OSError as exc:
         raise ParameterError(f"cannot read parameter file {path}: {exc.strerror}") from None
-    except yaml.YAMLError as exc:
-        raise ParameterError(f"{path} is not valid YAML: {exc}") from None
-    if not isinstance(document, Mapping):
-        raise ParameterError(f"{path}: expected '<node_name>: ros__parameters: {{...}}'")
-    nodes: dict[str, dict[str, Any]] = {}
-    for node, section in document.items():
-        if not isinstance(section, Mapping) or "ros__parameters" not in section:
-            raise ParameterError(f"{path}: section '{node}' has no 'ros__parameters'")
-        nodes[str(node).lstrip("/")] = flatten(section["ros__parameters"] or {})
-    return nodes
+    return parameter_sections(text, str(path))
 
 
 def node_parameters(path: str | Path, node_name: str) -> dict[str, Any]:
     """The flat parameters of ``node_name`` in a parameter file (``/**`` merged under it)."""
-    nodes = load_parameter_file(path)
+    return node_section(load_parameter_file(path), node_name, str(path))
+
+
+def node_section(nodes: Mapping[str, Mapping[str, Any]], node_name: str,
+                 what: str) -> dict[str, Any]:
+    """``node_name``'s flat parameters among parsed sections, ``/**`` merged under them."""
     merged = dict(nodes.get("**", {}))
     if node_name not in nodes and not merged:
-        raise ParameterError(f"{path} has no section '{node_name}' "
+        raise ParameterError(f"{what} has no section '{node_name}' "
                              f"(sections: {', '.join(sorted(nodes)) or 'none'})")
     merged.update(nodes.get(node_name, {}))
     return merged
@@ -255,16 +255,45 @@ class ControllerParams:
 
     def to_yaml(self, node_name: str = DEFAULT_NODE_NAME) -> str:
         """A parameter YAML reproducing these parameters (for bags and logs)."""
-        tree: dict[str, Any] = {}
-        for name, value in self.values.items():
-            if value is None:
-                continue
-            *namespaces, leaf = name.split(".")
-            branch = tree
-            for namespace in namespaces:
-                branch = branch.setdefault(namespace, {})
-            branch[leaf] = list(value) if isinstance(value, tuple) else value
-        return yaml.safe_dump({node_name: {"ros__parameters": tree}}, sort_keys=False)
+        return parameters_yaml(node_name, self.values)
+
+
+def parameters_yaml(node_name: str, values: Mapping[str, Any]) -> str:
+    """Flat parameters (dotted names) -> ``<node_name>: ros__parameters: {...}`` YAML.
+
+    Namespaces become nested maps, tuples lists; None (unset) values are left out.
+    Floats are written with ``repr``, so the YAML reads back to the same doubles.
+    """
+    tree: dict[str, Any] = {}
+    for name, value in values.items():
+        if value is None:
+            continue
+        *namespaces, leaf = name.split(".")
+        branch = tree
+        for namespace in namespaces:
+            branch = branch.setdefault(namespace, {})
+        branch[leaf] = list(value) if isinstance(value, tuple) else value
+    return yaml.safe_dump({node_name: {"ros__parameters": tree}}, sort_keys=False)
+
+
+def parameter_sections(text: str, what: str = "parameter YAML") -> dict[str, dict[str, Any]]:
+    """A ROS 2 parameter YAML's text -> ``{node_name: {flat parameter name: value}}``.
+
+    Raises ParameterError for bad YAML or a section without ``ros__parameters``;
+    ``what`` names the text in the message (a path, a bag's custom data entry).
+    """
+    try:
+        document = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ParameterError(f"{what} is not valid YAML: {exc}") from None
+    if not isinstance(document, Mapping):
+        raise ParameterError(f"{what}: expected '<node_name>: ros__parameters: {{...}}'")
+    nodes: dict[str, dict[str, Any]] = {}
+    for node, section in document.items():
+        if not isinstance(section, Mapping) or "ros__parameters" not in section:
+            raise ParameterError(f"{what}: section '{node}' has no 'ros__parameters'")
+        nodes[str(node).lstrip("/")] = flatten(section["ros__parameters"] or {})
+    return nodes
 
 
 def _check_lengths(values: Mapping[str, Any]) -> None:
@@ -317,4 +346,13 @@ def load_controller_params(path: str | Path, node_name: str = DEFAULT_NODE_NAME,
     parameters = node_parameters(path, node_name)
     parameters.pop("use_sim_time", None)  # rclpy's own parameter
     parameters.update(overrides)
+    return from_parameters(parameters)
+
+
+def controller_params_from_yaml(text: str, what: str,
+                                node_name: str = DEFAULT_NODE_NAME) -> ControllerParams:
+    """The controller's section of a parameter YAML given as text (a bag's custom data,
+    a ``~/parameters`` message); ``what`` names it in errors (ParameterError)."""
+    parameters = node_section(parameter_sections(text, what), node_name, what)
+    parameters.pop("use_sim_time", None)
     return from_parameters(parameters)

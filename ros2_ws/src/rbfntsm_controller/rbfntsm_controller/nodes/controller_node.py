@@ -11,10 +11,14 @@ Topics (``~`` is the node name, ``rbfntsm_controller``):
   efforts in ``joints`` order, one per valid joint state.
 - ``~/controller_state`` (std_msgs/Float64MultiArray): reference, error and the
   law's internals per step (:mod:`rbfntsm_controller.controller_state`).
+- ``~/parameters`` (std_msgs/String, transient local): the parameters in effect, as
+  a parameter YAML (``ControllerParams.to_yaml()``), once at start-up and again after
+  each retune; the recorder stores them with a run, so the run can be replayed.
 
 Parameters: :data:`rbfntsm_controller.params.SCHEMA`; gains retune live,
-``joints`` and the topics are fixed at start-up. No control math here: the
-callbacks convert messages and call :class:`ControllerCore`.
+``joints`` and the topics are fixed at start-up. No control logic here: the
+callbacks convert messages and call :class:`~rbfntsm_controller.session.ControllerSession`,
+which ``rbfntsm-replay`` drives with the messages of a bag.
 """
 
 from __future__ import annotations
@@ -23,7 +27,7 @@ import array
 import re
 import sys
 import time
-from typing import Any, Sequence
+from typing import Sequence
 
 import numpy as np
 import rclpy
@@ -43,15 +47,12 @@ from trajectory_msgs.msg import JointTrajectory as JointTrajectoryMsg
 
 from .. import controller_state
 from ..controller_state import FIELDS
-from ..conversions import JointStateReader, trajectory_from_msg
-from ..core import ControllerCore
-from ..errors import (InputError, NonFiniteOutputError, ParameterError, RbfntsmError,
-                      TrajectoryError)
-from ..params import DEFAULT_NODE_NAME, SCHEMA, SPECS, ControllerParams, from_parameters
+from ..errors import RbfntsmError
+from ..params import DEFAULT_NODE_NAME, PARAMETERS_TOPIC, SCHEMA, SPECS
+from ..session import ControllerSession, StepKind, session_params
 from .schema_parameters import declare_schema_parameters, fill_unset_parameters, schema_values
 from .shutdown import StopRequest, spin_until
-from .trajectory_messages import (STATUS_TOPIC, TRAJECTORY_TOPIC, TrajectoryStatus,
-                                  request_summary)
+from .trajectory_messages import STATUS_TOPIC, TRAJECTORY_TOPIC, TrajectoryStatus
 
 FIXED_PARAMETERS = ("joints", "command_topic", "joint_states_topic")
 """Wired into subscriptions and message layouts at start-up: read-only."""
@@ -67,17 +68,10 @@ ZERO_ACK_TIMEOUT_S = 1.0
 # (TDE takes the real period from the stamps, so a skipped state is harmless.)
 JOINT_STATE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 RELIABLE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-# Late joiners (`ros2 topic echo`, send_trajectory) get the last verdict.
-STATUS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-def controller_params(parameters: dict[str, Any]) -> ControllerParams:
-    """from_parameters plus the node's own settings' checks."""
-    params = from_parameters(parameters)
-    if not params["state_timeout"] > 0:
-        raise ParameterError(f"'state_timeout' must be > 0 s, got {params['state_timeout']}")
-    return params
+# Late joiners (`ros2 topic echo`, send_trajectory, a recorder) get the last verdict
+# and the parameters in effect.
+LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def doubles(values: np.ndarray) -> array.array:
@@ -136,18 +130,15 @@ class ControllerNode(Node):
     def __init__(self) -> None:
         super().__init__(DEFAULT_NODE_NAME)
         declare_schema_parameters(self, SCHEMA, read_only=FIXED_PARAMETERS)
-        params = controller_params(schema_values(self, SCHEMA))
+        params = session_params(schema_values(self, SCHEMA))
         fill_unset_parameters(self, SCHEMA, params.values)
-        self._core = ControllerCore(params)
-        self._reader = JointStateReader(params.joints)
+        self._session = ControllerSession(params)
         self._zero = Float64MultiArray(data=[0.0] * params.n_joints)
         self._state_msg = Float64MultiArray()
         n = params.n_joints
         self._state_msg.layout.dim = [
             MultiArrayDimension(label="field", size=len(FIELDS), stride=len(FIELDS) * n),
             MultiArrayDimension(label="joint", size=n, stride=n)]
-        self._last_state_ns: int | None = None  # steady clock, last valid joint state
-        self._timed_out = False
         self._steps = StepTimer()
         self._skip_log = ReasonThrottle(WARN_THROTTLE_S)
 
@@ -155,7 +146,9 @@ class ControllerNode(Node):
             Float64MultiArray, params["command_topic"], RELIABLE_QOS)
         self._state_pub = self.create_publisher(
             Float64MultiArray, "~/controller_state", RELIABLE_QOS)
-        self._status_pub = self.create_publisher(String, f"~/{STATUS_TOPIC}", STATUS_QOS)
+        self._status_pub = self.create_publisher(String, f"~/{STATUS_TOPIC}", LATCHED_QOS)
+        self._parameters_pub = self.create_publisher(String, f"~/{PARAMETERS_TOPIC}",
+                                                     LATCHED_QOS)
         self.create_subscription(JointState, params["joint_states_topic"],
                                  self._on_joint_state, JOINT_STATE_QOS)
         self.create_subscription(JointTrajectoryMsg, f"~/{TRAJECTORY_TOPIC}",
@@ -164,6 +157,7 @@ class ControllerNode(Node):
         self.create_timer(STATE_CHECK_PERIOD_S, self._check_state_timeout,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._publish_parameters()
         self.get_logger().info(
             f"law {params.law} on joints {list(params.joints)}: {params['joint_states_topic']} "
             f"-> {params['command_topic']}; holding the first measured position until a "
@@ -173,74 +167,54 @@ class ControllerNode(Node):
 
     def _on_joint_state(self, msg: JointState) -> None:
         received_ns = time.perf_counter_ns()
-        try:
-            stamp_ns, position, velocity = self._reader.read(msg)
-            output = self._core.update(stamp_ns, position, velocity)
-        except InputError as exc:
-            line = self._skip_log.admit(f"joint state skipped: {exc}")
+        result = self._session.on_joint_state(msg, time.monotonic_ns())
+        if result.kind is StepKind.SKIPPED:
+            line = self._skip_log.admit(f"joint state skipped: {result.reason}")
             if line:
                 self.get_logger().warning(line)
             return
-        except NonFiniteOutputError as exc:
+        if result.kind is StepKind.FAULT:
             self._command_pub.publish(self._zero)
-            # The law's memory holds the last finite torque, not the zero now applied.
-            self._core.reset()
             self.get_logger().error(
-                f"{exc}: published zero effort and dropped the trajectory; holding the "
-                f"next measured position", throttle_duration_sec=WARN_THROTTLE_S)
+                f"{result.reason}: published zero effort and dropped the trajectory; holding "
+                f"the next measured position", throttle_duration_sec=WARN_THROTTLE_S)
             return
-        self._command_pub.publish(Float64MultiArray(data=doubles(output.effort)))
+        self._command_pub.publish(Float64MultiArray(data=doubles(result.effort)))
         self._steps.add(time.perf_counter_ns() - received_ns)
-        self._state_msg.data = doubles(controller_state.pack(output))
+        self._state_msg.data = doubles(controller_state.pack(result.output))
         self._state_pub.publish(self._state_msg)
-        self._last_state_ns = time.monotonic_ns()
-        if self._timed_out:
-            self._timed_out = False
+        if result.resumed:
             self.get_logger().info("joint states are back: holding the measured position")
 
     def _check_state_timeout(self) -> None:
-        if self._last_state_ns is None or self._timed_out:
+        age = self._session.check_state_timeout(time.monotonic_ns())
+        if age is None:
             return
-        age = (time.monotonic_ns() - self._last_state_ns) * 1e-9
-        timeout = self._core.params["state_timeout"]
-        if age <= timeout:
-            return
-        self._timed_out = True
         self._command_pub.publish(self._zero)
-        # On resume, the TDE memory (tau_prev, the last velocity) would be stale: the effort
-        # applied meanwhile was zero, and the robot moved. A reset starts from the zero
-        # actually applied; holding the position measured on resume (not the trajectory,
-        # whose reference ran on) avoids a jump.
-        self._core.reset()
         self.get_logger().warning(
-            f"no valid joint state for {age:.3f} s (state_timeout {timeout} s): published zero "
-            f"effort, dropped the trajectory; waiting for joint states")
+            f"no valid joint state for {age:.3f} s (state_timeout "
+            f"{self._session.params['state_timeout']} s): published zero effort, dropped the "
+            f"trajectory; waiting for joint states")
 
     # -- trajectories ------------------------------------------------------------------
 
     def _on_trajectory(self, msg: JointTrajectoryMsg) -> None:
         now_ns = self.get_clock().now().nanoseconds
-        try:
-            if now_ns == 0:
-                raise TrajectoryError("the clock has not started (use_sim_time and no /clock "
-                                   "yet): cannot tell when the trajectory starts")
-            accepted = self._core.set_trajectory(trajectory_from_msg(msg), now_ns)
-        except RbfntsmError as exc:
-            self.get_logger().warning(f"trajectory rejected: {exc}")
-            self._publish_status(TrajectoryStatus(False, str(exc), now_ns,
-                                                  request=request_summary(msg)))
+        status = self._session.on_trajectory(msg, now_ns)
+        self._publish_status(status)
+        if not status.accepted:
+            self.get_logger().warning(f"trajectory rejected: {status.reason}")
             return
-        duration = accepted.points[-1].time
         self.get_logger().info(
-            f"trajectory accepted: {len(accepted.points)} points over {duration:.3f} s "
-            f"for {list(accepted.joint_names)}, starting in "
-            f"{(accepted.start_ns - now_ns) * 1e-9:.3f} s")
-        self._publish_status(TrajectoryStatus(True, "", now_ns, accepted.joint_names,
-                                              len(accepted.points), duration, accepted.start_ns,
-                                              request_summary(msg)))
+            f"trajectory accepted: {status.points} points over {status.duration:.3f} s "
+            f"for {list(status.joints)}, starting in "
+            f"{(status.start_ns - now_ns) * 1e-9:.3f} s")
 
     def _publish_status(self, status: TrajectoryStatus) -> None:
         self._status_pub.publish(String(data=status.to_json()))
+
+    def _publish_parameters(self) -> None:
+        self._parameters_pub.publish(String(data=self._session.params.to_yaml()))
 
     # -- live retuning -----------------------------------------------------------------
 
@@ -250,10 +224,10 @@ class ControllerNode(Node):
         if not changes:
             return SetParametersResult(successful=True)
         try:
-            params = controller_params({**self._core.params.values, **changes})
-            self._core.retune(params)  # builds the law: its checks apply too
+            params = self._session.retune(changes)
         except RbfntsmError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
+        self._publish_parameters()
         self.get_logger().info(
             "retuned: " + ", ".join(f"{name} = {params[name]}" for name in sorted(changes)))
         return SetParametersResult(successful=True)
