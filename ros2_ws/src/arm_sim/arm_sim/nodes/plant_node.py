@@ -7,8 +7,9 @@ the i-th name of ``joints``), holding the last command between steps.
 Two ways to advance time:
 
 - wall clock (default): a timer at ``rate`` on the node clock; each tick steps the
-  physics by exactly 1/rate (deterministic physics whatever the timer's jitter) and
-  publishes the state stamped with the node clock. No command for
+  physics by the time since the last stamp (the timer's jitter included, as a real
+  arm moves between samples) and publishes the state stamped with the node clock,
+  so the period the controller takes from the stamps is the true one. No command for
   ``command_timeout`` -> zero effort, as a driver would.
 - lockstep (``lockstep: true``): the plant is the time source. It publishes state k
   stamped ``start_time`` + k * period (integer ns, as ``run_offline``'s k * period),
@@ -55,6 +56,9 @@ START_POLL_S = 0.01
 SPIN_SLICE_S = 1.0
 """Longest single executor wait (see main())."""
 DIVERGED_EXIT_CODE = 3
+MAX_STEP_PERIODS = 10
+"""A wall-clock tick later than this many periods (a stalled process) simulates only
+this much: a driver's watchdog would have stopped the arm anyway."""
 """Exit status when the simulated arm diverged (a result of the run, not a crash)."""
 
 
@@ -113,6 +117,7 @@ class PlantNode(Node):
         self._started = False
         self._measurement: Measurement | None = None
         self._last_publish_mono_ns = 0
+        self._last_stamp_ns = 0
         self._answered = False
 
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -188,14 +193,27 @@ class PlantNode(Node):
     # -- time ----------------------------------------------------------------------------
 
     def _on_tick(self) -> None:
-        """Wall clock: step by exactly one period under the held command, publish."""
+        """Wall clock: step under the held command, publish.
+
+        As the plant's own time source (/clock) it steps exactly one period per tick.
+        On the node clock a tick comes with timer jitter: the physics advances by the
+        time since the last stamp, so stamps and motion agree as on a real robot and
+        the controller's period from the stamps is the true one.
+        """
+        stamp_ns = None if self.sim_time_source else self.get_clock().now().nanoseconds
         if self._started:
             self._apply_timeout()
-            self._advance()
+            step_ns = self.period_ns if stamp_ns is None else stamp_ns - self._last_stamp_ns
+            if step_ns > MAX_STEP_PERIODS * self.period_ns:
+                self.get_logger().warning(
+                    f"tick {step_ns * 1e-6:.1f} ms after the last: simulating "
+                    f"{MAX_STEP_PERIODS} periods", throttle_duration_sec=THROTTLE_S)
+                step_ns = MAX_STEP_PERIODS * self.period_ns
+            self._advance(step_ns)
             if self.finished.done():
                 return
         self._started = True
-        self._publish_state()
+        self._publish_state(stamp_ns=stamp_ns)
 
     def _apply_timeout(self) -> None:
         if self.command_timeout_ns <= 0 or self._command_wall_ns is None or self._timed_out:
@@ -231,9 +249,9 @@ class PlantNode(Node):
         """State k's time: integer ns, as run_offline's k * period_ns (plus start_time)."""
         return self.start_ns + self._k * self.period_ns
 
-    def _advance(self) -> None:
-        """Apply the held command for one period; finish after the last state."""
-        self.simulator.step(self._command, self.period_ns * 1e-9)
+    def _advance(self, step_ns: int | None = None) -> None:
+        """Apply the held command for one period (or ``step_ns``); finish after the last state."""
+        self.simulator.step(self._command, (step_ns or self.period_ns) * 1e-9)
         self._k += 1
         if not self.simulator.is_finite():
             # Nothing downstream can use NaN states: stop, as a driver faults.
@@ -247,7 +265,7 @@ class PlantNode(Node):
             self._timer.cancel()
             self.finished.set_result(0)
 
-    def _publish_state(self, again: bool = False) -> None:
+    def _publish_state(self, again: bool = False, stamp_ns: int | None = None) -> None:
         if not again:
             self._measurement = self.simulator.measure()
             self._answered = False
@@ -260,7 +278,10 @@ class PlantNode(Node):
                 clock.clock = msg.header.stamp
                 self._clock_pub.publish(clock)
         else:
-            msg.header.stamp = self.get_clock().now().to_msg()
+            if stamp_ns is None:
+                stamp_ns = self.get_clock().now().nanoseconds
+            self._last_stamp_ns = stamp_ns
+            msg.header.stamp.sec, msg.header.stamp.nanosec = ns_to_stamp_fields(stamp_ns)
         msg.name = list(self.joint_names)
         msg.position = measured.position.tolist()
         msg.velocity = measured.velocity.tolist()
