@@ -383,6 +383,10 @@ def test_parse_topics_fills_standard_types_and_explicit_ones() -> None:
         TopicRequest("/rbfntsm_controller/joint_trajectory", "trajectory_msgs/msg/JointTrajectory"),
         TopicRequest("/rbfntsm_controller/controller_state", None),  # type from discovery
         TopicRequest("/clock", "rosgraph_msgs/msg/Clock"),
+        # latched: subscribed with the durability their publishers offer
+        TopicRequest("/rbfntsm_controller/trajectory_status", None),
+        TopicRequest("/rbfntsm_controller/parameters", None),
+        TopicRequest("/plant_node/parameters", None),
         TopicRequest("/extra", "std_msgs/msg/String"),
     )
     for bad in ([], [""], ["/x:String"], [":std_msgs/msg/String"]):
@@ -422,6 +426,7 @@ def test_recording_custom_data(tmp_path: Path) -> None:
                                  extra=parse_custom_entries(["law=override", "run=a=b"]))
     assert data["controller_params"] == params.read_text()
     assert data["controller_params_file"] == str(params.resolve())
+    assert data["controller_params_source"] == f"file {params.resolve()}"
     assert (data["law"], data["run"], data["use_sim_time"]) == ("override", "a=b", "true")
     assert data["recording_started"] == "2026-01-02T03:04:05+00:00"
     assert all(isinstance(v, str) for v in data.values())
@@ -436,3 +441,16 @@ def test_recording_custom_data(tmp_path: Path) -> None:
         parse_custom_entries(["no_equals"])
     with pytest.raises(BagError):
         TimestampSource.parse("gps")
+
+
+@pytest.mark.parametrize("topic, expected", [
+    ("/rbfntsm_controller/parameters",
+     {"controller_params": "c:\n  ros__parameters:\n    law: ntsmc\n", "law": "ntsmc",
+      "controller_params_source": "topic /rbfntsm_controller/parameters"}),
+    ("/plant_node/parameters", {"plant_params": "c:\n  ros__parameters:\n    law: ntsmc\n"}),
+    ("/joint_states", {}),
+])
+def test_parameter_topics_set_custom_data(topic: str, expected: dict) -> None:
+    from rbfntsm_controller.bags.recording import parameters_custom_data
+
+    assert parameters_custom_data(topic, "c:\n  ros__parameters:\n    law: ntsmc\n") == expected

@@ -31,6 +31,7 @@ from trajectory_msgs.msg import JointTrajectoryPoint
 from ros_processes import (Collector, NodeProcess, RosTestNode, node_command, ros_env,
                            start_node, stop, wait_for)
 from rbfntsm_controller.controller_state import FIELDS, unpack
+from rbfntsm_controller.params import controller_params_from_yaml, load_controller_params
 
 pytestmark = pytest.mark.ros
 
@@ -103,9 +104,10 @@ class Probe:
         self._subscriptions: list[Any] = []
         self.commands = self._subscribe(Float64MultiArray, COMMANDS)
         self.controller_state = self._subscribe(Float64MultiArray, f"{NS}/controller_state")
-        self.status = self._subscribe(String, f"{NS}/trajectory_status", QoSProfile(
-            depth=10, reliability=ReliabilityPolicy.RELIABLE,
-            durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        latched = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.status = self._subscribe(String, f"{NS}/trajectory_status", latched)
+        self.parameters = self._subscribe(String, f"{NS}/parameters", latched)
         self.stamp_ns = 1_000_000_000
 
     def _subscribe(self, msg_type: Any, topic: str, qos: Any = 10) -> Collector:
@@ -211,9 +213,17 @@ def test_commands_in_joints_order_hold_and_live_retune(tmp_path):
         layout = probe.controller_state.messages[-1].layout.dim
         assert [(d.label, d.size) for d in layout] == [("field", len(FIELDS)), ("joint", 2)]
 
-        # live retune: accepted gains act on the next step
+        # the parameters in effect, latched on ~/parameters (what a recorder stores)
+        [initial] = probe.parameters.wait_for_count(1)
+        assert controller_params_from_yaml(initial.data, "~/parameters") == \
+            load_controller_params(tmp_path / "controller.yaml")
+
+        # live retune: accepted gains act on the next step, and are published
         assert probe.set_parameters(pid__kp=[20.0, 1000.0]) == [(True, "")]
         np.testing.assert_allclose(probe.step(moved), [20.0 * -0.01, 1000.0 * 0.02], rtol=1e-9)
+        retuned = probe.parameters.wait_for_count(2)[-1]
+        assert controller_params_from_yaml(retuned.data, "~/parameters")["pid.kp"] == \
+            (20.0, 1000.0)
         # refused with the reason; the running gains stay
         for values, reason in [
             ({"pid__kp": [1.0]}, "'pid.kp' must have 2 values"),

@@ -23,7 +23,7 @@ pytestmark = pytest.mark.ros
 
 rclpy = pytest.importorskip("rclpy")
 from rclpy.duration import Duration  # noqa: E402
-from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
@@ -199,6 +199,40 @@ def test_sim_time_stamps_and_a_best_effort_clock(tmp_path: Path) -> None:
     assert all(sim_start * 10**9 <= s <= (sim_start + 1) * 10**9 for s in sim_ns), sim_ns
     assert clocks_back[-1].message.clock.sec == sim_start
     assert bag_custom_data(bag)["use_sim_time"] == "true"
+
+
+def test_latched_parameters_of_the_controller_and_plant_go_into_custom_data(
+        tmp_path: Path) -> None:
+    """Published (transient local) before the recorder starts, as controller_node and
+    plant_node do at start-up: the recorder still gets them, records them and stores
+    them as custom data, the controller's over the custom_data_file text."""
+    from std_msgs.msg import String
+
+    effective = PARAMS_YAML.replace("rbfntsmstw", "ntsmc")  # as with -p law:=ntsmc
+    plant = "plant_node:\n  ros__parameters:\n    robot: paper_2dof\n"
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    with RosTestNode("parameters_probe") as ros:
+        controller = ros.publisher(String, "/rbfntsm_controller/parameters", latched)
+        plant_pub = ros.publisher(String, "/plant_node/parameters", latched)
+        controller.publish(String(data=effective))
+        plant_pub.publish(String(data=plant))
+        node = recorder(tmp_path)
+        try:
+            ros.wait_for_subscribers(controller, timeout=20.0)
+            ros.wait_for_subscribers(plant_pub, timeout=20.0)
+            wait_for(lambda: node.output().count("stored the parameters") == 2, 20.0,
+                     message=lambda: f"the parameters stored\n{node.output()}")
+        finally:
+            result = stop(node, signal.SIGINT)
+    assert (result.returncode, result.killed) == (0, False), result.output
+    custom = bag_custom_data(tmp_path / "bag")
+    assert custom["controller_params"] == effective and custom["law"] == "ntsmc"
+    assert custom["controller_params_source"] == "topic /rbfntsm_controller/parameters"
+    assert custom["plant_params"] == plant
+    info = bag_info(tmp_path / "bag")
+    assert info.counts["/rbfntsm_controller/parameters"] == 1
+    assert info.counts["/plant_node/parameters"] == 1
 
 
 def test_existing_output_fails_fast(tmp_path: Path) -> None:

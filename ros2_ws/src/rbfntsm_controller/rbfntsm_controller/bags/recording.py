@@ -16,14 +16,22 @@ from rosbags.interfaces import Qos, QosDurability, QosReliability
 
 from ..errors import BagError
 
+CONTROLLER_PARAMETERS_TOPIC: Final = "/rbfntsm_controller/parameters"
+PLANT_PARAMETERS_TOPIC: Final = "/plant_node/parameters"
+
 DEFAULT_TOPICS: Final = (
     "/joint_states",
     "/effort_controller/commands",
     "/rbfntsm_controller/joint_trajectory",
     "/rbfntsm_controller/controller_state",
     "/clock",
+    "/rbfntsm_controller/trajectory_status",
+    CONTROLLER_PARAMETERS_TOPIC,
+    PLANT_PARAMETERS_TOPIC,
 )
-"""What a run of the rbfntsm stack publishes."""
+"""What a run of the rbfntsm stack publishes: what ``rbfntsm-replay`` needs (joint
+states, commands, trajectories and the controller's verdicts on them, the
+parameters in effect) and what ``rbfntsm-report`` evaluates (controller state)."""
 
 STANDARD_TYPES: Final[Mapping[str, str]] = {
     "/joint_states": "sensor_msgs/msg/JointState",
@@ -34,7 +42,8 @@ STANDARD_TYPES: Final[Mapping[str, str]] = {
 """Topics whose type is fixed by convention: subscribed at start-up, before any
 publisher is discovered, so a one-shot message (a trajectory sent once) is not
 missed. Every other topic (``controller_state`` included) is subscribed once a
-publisher shows its type."""
+publisher shows its type, with the durability it offers: the latched (transient
+local) ``~/parameters`` and ``~/trajectory_status`` arrive however late that is."""
 
 SUBSCRIPTION_DEPTH: Final = 1000
 """Keep-last depth of the recorder's subscriptions: 1 s of 1 kHz messages."""
@@ -42,6 +51,8 @@ SUBSCRIPTION_DEPTH: Final = 1000
 # custom_data keys the recorder writes
 KEY_CONTROLLER_PARAMS: Final = "controller_params"
 KEY_CONTROLLER_PARAMS_FILE: Final = "controller_params_file"
+KEY_CONTROLLER_PARAMS_SOURCE: Final = "controller_params_source"
+KEY_PLANT_PARAMS: Final = "plant_params"
 KEY_LAW: Final = "law"
 KEY_PACKAGE_VERSION: Final = "package_version"
 KEY_RECORDER: Final = "recorder"
@@ -156,6 +167,8 @@ def recording_custom_data(*, package_version: str, storage: str,
     under :data:`KEY_CONTROLLER_PARAMS`, its path under
     :data:`KEY_CONTROLLER_PARAMS_FILE` and, when it is a parameter YAML with a
     ``law``, that law under :data:`KEY_LAW`. ``extra`` entries win over these.
+    The controller's own ``~/parameters`` replace them once they arrive
+    (:func:`parameters_custom_data`).
     """
     data = {
         KEY_RECORDER: "rbfntsm_controller/recorder_node",
@@ -173,10 +186,39 @@ def recording_custom_data(*, package_version: str, storage: str,
             raise BagError(f"cannot read custom_data_file {path}: {exc}") from exc
         data[KEY_CONTROLLER_PARAMS] = text
         data[KEY_CONTROLLER_PARAMS_FILE] = str(path.resolve())
+        data[KEY_CONTROLLER_PARAMS_SOURCE] = f"file {path.resolve()}"
         law = law_from_params_yaml(text)
         if law is not None:
             data[KEY_LAW] = law
     data.update(extra or {})
+    return data
+
+
+PARAMETER_TOPIC_KEYS: Final[Mapping[str, str]] = {
+    CONTROLLER_PARAMETERS_TOPIC: KEY_CONTROLLER_PARAMS,
+    PLANT_PARAMETERS_TOPIC: KEY_PLANT_PARAMS,
+}
+"""Latched parameter topics whose first message the recorder stores in custom_data."""
+
+
+def parameters_custom_data(topic: str, text: str) -> dict[str, str]:
+    """The custom_data entries one ``~/parameters`` message (a parameter YAML) sets.
+
+    The controller's parameters as it uses them (command-line overrides such as
+    ``-p law:=ntsmc`` included) replace the ``custom_data_file`` text under
+    :data:`KEY_CONTROLLER_PARAMS`, with their ``law``; :data:`KEY_CONTROLLER_PARAMS_SOURCE`
+    says where they came from. The plant's go under :data:`KEY_PLANT_PARAMS`. Other
+    topics set nothing.
+    """
+    key = PARAMETER_TOPIC_KEYS.get(topic)
+    if key is None:
+        return {}
+    data = {key: text}
+    if key == KEY_CONTROLLER_PARAMS:
+        data[KEY_CONTROLLER_PARAMS_SOURCE] = f"topic {topic}"
+        law = law_from_params_yaml(text)
+        if law is not None:
+            data[KEY_LAW] = law
     return data
 
 

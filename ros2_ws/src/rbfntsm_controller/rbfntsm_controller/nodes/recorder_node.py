@@ -9,6 +9,11 @@ Parameters
     ``custom_data_file`` (string, ""): a file (the controller's parameter YAML) stored
     whole in the bag's ``custom_data`` under ``controller_params``; its ``law`` under ``law``.
     ``custom_data`` (string[], []): extra ``key=value`` entries.
+    The first message on ``/rbfntsm_controller/parameters`` (the controller's
+    parameters in effect, overrides included) replaces ``controller_params`` and
+    ``law``; the first on ``/plant_node/parameters`` is stored as ``plant_params``
+    (:func:`~rbfntsm_controller.bags.recording.parameters_custom_data`), when those
+    topics are recorded (they are by default).
     ``timestamp_source`` (string, "node"): ``node`` or ``system``, see below.
     ``compress`` (bool, false): zstd (mcap chunks / sqlite3 messages).
     ``use_sim_time`` (bool, false): rclpy's own.
@@ -57,17 +62,21 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
+from std_msgs.msg import String
 
 from .. import __version__
 from ..bags import BagRecorder, qos_from_profile
 from ..bags.recording import (
     DEFAULT_TOPICS,
+    PARAMETER_TOPIC_KEYS,
     SUBSCRIPTION_DEPTH,
     RequestPolicies,
     TimestampSource,
     default_bag_name,
     format_counts,
+    parameters_custom_data,
     parse_custom_entries,
     parse_topics,
     recording_custom_data,
@@ -144,6 +153,7 @@ class RecorderNode(Node):
         self._reliable: dict[str, bool] = {}
         self._pending: dict[str, str | None] = {}   # not subscribed yet: wanted type or None
         self._unverified: set[str] = set()           # subscribed with an assumed type
+        self._parameters_to_store = set(PARAMETER_TOPIC_KEYS)  # first message -> custom_data
 
         try:
             self._start(requests)
@@ -171,11 +181,25 @@ class RecorderNode(Node):
             f"{sorted(self._pending) or 'none'}")
 
     def _on_message(self, topic: str, data: bytes) -> None:
+        if topic in self._parameters_to_store:
+            self._store_parameters(topic, data)
         stamp = self._stamp()
         if stamp <= 0:
             self._dropped[topic] = self._dropped.get(topic, 0) + 1
             return
         self._bag.write_raw(topic, stamp, data)
+
+    def _store_parameters(self, topic: str, data: bytes) -> None:
+        """The first ``~/parameters`` message -> custom_data (even before sim time starts)."""
+        self._parameters_to_store.discard(topic)
+        try:
+            text = deserialize_message(data, String).data
+        except Exception as exc:  # a publisher of another type on the topic
+            self.get_logger().error(f"{topic}: not a std_msgs/String parameter YAML: {exc}")
+            return
+        for key, value in parameters_custom_data(topic, text).items():
+            self._bag.set_custom_data(key, value)
+        self.get_logger().info(f"stored the parameters from {topic} in the bag's custom data")
 
     def _subscribe(self, topic: str, msgtype: str, offers: list, *,
                    policies: RequestPolicies | None = None) -> None:
