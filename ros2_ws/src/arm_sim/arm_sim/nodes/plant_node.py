@@ -16,6 +16,10 @@ Two ways to advance time:
   waits for the one command the controller sends in answer, steps by the period and
   publishes state k + 1. A run is deterministic and as fast as the middleware allows.
 
+``~/parameters`` (std_msgs/String, transient local) carries the plant's settings
+(every PLANT_SCHEMA value, defaults filled in) as a parameter YAML, once at start-up;
+the recorder stores them with a run, for open-loop replay (``rbfntsm-replay-plant``).
+
 ``publish_clock: true`` publishes ``/clock`` with the simulation time (and stamps
 states with it). ``stop_after`` ends the node (exit 0) once the command for the last
 state before that much simulated time has been applied; a diverged (non-finite)
@@ -33,14 +37,15 @@ from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
 
 from rbfntsm_controller.conversions import ns_to_stamp_fields
 from rbfntsm_controller.errors import RbfntsmError
+from rbfntsm_controller.params import PARAMETERS_TOPIC, parameters_yaml
 
 from ..plant.config import PLANT_NODE_NAME, PLANT_SCHEMA, build_plant, plant_settings
 from ..plant.simulator import Measurement
@@ -126,6 +131,10 @@ class PlantNode(Node):
                            if settings["publish_clock"] else None)
         self._command_sub = self.create_subscription(Float64MultiArray, COMMAND_TOPIC,
                                                      self._on_command, reliable)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self._parameters_pub = self.create_publisher(String, f"~/{PARAMETERS_TOPIC}", latched)
+        self._parameters_pub.publish(String(data=parameters_yaml(PLANT_NODE_NAME, settings)))
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.lockstep:
             # Wall-clock (steady) timer: polls for subscribers before the start, then
