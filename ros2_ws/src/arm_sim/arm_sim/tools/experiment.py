@@ -11,13 +11,11 @@ for a bad config (a diverged run is a result, not an error).
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
 
-from rbfntsm_controller.analysis.figures import write_figures
-from rbfntsm_controller.analysis.runs import format_table, results_document
+from rbfntsm_controller.analysis.figures import emit_results
 from rbfntsm_controller.errors import RbfntsmError
 from rbfntsm_controller.params import LAW_NAMES
 
@@ -56,12 +54,7 @@ def main(argv: list[str] | None = None) -> int:
     except (RbfntsmError, OSError) as exc:
         print(f"rbfntsm-experiment: {exc}", file=sys.stderr)
         return 2
-    document = results_document(runs)
-    if args.out is not None:
-        for path in write_figures(runs, document, args.out):
-            print(f"wrote {path}", file=sys.stderr)
-        (args.out / "results.json").write_text(json.dumps(document, indent=2))
-    print(json.dumps(document) if args.json else format_table(document))
+    emit_results(runs, out=args.out, as_json=args.json)
     return 0
 
 

@@ -53,8 +53,8 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64MultiArray, String
 
 from rbfntsm_controller.analysis.bag_runs import TRAJECTORY_STATUS_TOPIC, run_from_bag
-from rbfntsm_controller.analysis.figures import write_figures
-from rbfntsm_controller.analysis.runs import Run, format_table, results_document
+from rbfntsm_controller.analysis.figures import emit_results
+from rbfntsm_controller.analysis.runs import Run
 from rbfntsm_controller.bags.recording import DEFAULT_TOPICS
 from rbfntsm_controller.controller_state import FIELDS
 from rbfntsm_controller.errors import RbfntsmError
@@ -513,11 +513,7 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     runs = [result.run for result in results if result.run is not None]
     if runs:
-        document = results_document(runs)
-        for path in write_figures(runs, document, args.out):
-            log(f"wrote {path}")
-        (args.out / "results.json").write_text(json.dumps(document, indent=2))
-        print(json.dumps(document) if args.json else format_table(document))
+        emit_results(runs, out=args.out, as_json=args.json, log=log)
     failed = [result.law for result in results if result.run is None]
     if failed:
         log(f"failed: {', '.join(failed)}")

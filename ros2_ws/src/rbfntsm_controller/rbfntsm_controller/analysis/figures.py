@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import json
+import sys
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 
-from .runs import Run
+from .runs import Run, format_table, results_document
 
 
 def _pyplot():
@@ -82,3 +84,16 @@ def write_figures(runs: Sequence[Run], document: dict, directory: str | Path) ->
     directory.mkdir(parents=True, exist_ok=True)
     return [plot_time_histories(runs, directory / "time_histories.png"),
             plot_criteria(document, directory / "criteria.png")]
+
+
+def emit_results(runs: Sequence[Run], *, out: Path | None, as_json: bool,
+                 log=lambda line: print(line, file=sys.stderr)) -> dict:
+    """What every results tool does at the end: figures and ``results.json`` into
+    ``out`` (if given), then the table (or the JSON document) on stdout."""
+    document = results_document(list(runs))
+    if out is not None:
+        for path in write_figures(runs, document, out):
+            log(f"wrote {path}")
+        (Path(out) / "results.json").write_text(json.dumps(document, indent=2))
+    print(json.dumps(document) if as_json else format_table(document))
+    return document

@@ -12,13 +12,12 @@ path that is not a bag or a bag without controller state.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 from ..analysis.bag_runs import run_from_bag
-from ..analysis.figures import write_figures
-from ..analysis.runs import Run, format_table, results_document
+from ..analysis.figures import emit_results
+from ..analysis.runs import Run
 from ..errors import RbfntsmError
 
 
@@ -58,12 +57,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"rbfntsm-report: {exc}", file=sys.stderr)
         return 2
     runs = label_runs(runs, list(args.bags))
-    document = results_document(runs)
-    if args.out is not None:
-        for path in write_figures(runs, document, args.out):
-            print(f"wrote {path}", file=sys.stderr)
-        (args.out / "results.json").write_text(json.dumps(document, indent=2))
-    print(json.dumps(document) if args.json else format_table(document))
+    emit_results(runs, out=args.out, as_json=args.json)
     return 0
 
 
