@@ -18,8 +18,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from offline_runs import (CONFIGS, experiment_with, fmt, machine, markdown_table,  # noqa: E402
                           run_case, saturation_fraction, stamp)

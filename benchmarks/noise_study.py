@@ -35,7 +35,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from offline_runs import (CONFIGS, REPO, experiment_with, fmt, machine,  # noqa: E402
                           markdown_table, stamp)
 
-from arm_sim.experiment import run_offline  # noqa: E402
 from arm_sim.plant.config import build_plant  # noqa: E402
 from rbfntsm_controller.analysis.metrics import tracking_metrics  # noqa: E402
 from rbfntsm_controller.core import ControllerCore  # noqa: E402

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import sys
 import time
-from typing import Any, Mapping, Sequence
+from typing import Sequence
 
 import rclpy
 from rcl_interfaces.msg import SetParametersResult
