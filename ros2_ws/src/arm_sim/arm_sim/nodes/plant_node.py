@@ -95,6 +95,12 @@ class PlantNode(Node):
         self.simulator = build_plant(settings)
         arm = self.simulator.arm
         self.joint_names = arm.joint_names
+        # A driver reports every joint of the robot: the locked ones too, at rest, with
+        # no effort interface (NaN, as joint_state_broadcaster fills a missing one).
+        self._published_names = list(arm.joint_names) + list(arm.locked_joints)
+        self._locked_position = list(arm.locked_joints.values())
+        self._locked_velocity = [0.0] * len(arm.locked_joints)
+        self._locked_effort = [float("nan")] * len(arm.locked_joints)
         # data[i] of a command is for joints[i]; the model keeps URDF order.
         command_joints = tuple(settings["joints"]) or arm.joint_names
         self._command_index = np.array([arm.joint_names.index(j) for j in command_joints])
@@ -291,10 +297,10 @@ class PlantNode(Node):
                 stamp_ns = self.get_clock().now().nanoseconds
             self._last_stamp_ns = stamp_ns
             msg.header.stamp.sec, msg.header.stamp.nanosec = ns_to_stamp_fields(stamp_ns)
-        msg.name = list(self.joint_names)
-        msg.position = measured.position.tolist()
-        msg.velocity = measured.velocity.tolist()
-        msg.effort = measured.effort.tolist()
+        msg.name = self._published_names
+        msg.position = measured.position.tolist() + self._locked_position
+        msg.velocity = measured.velocity.tolist() + self._locked_velocity
+        msg.effort = measured.effort.tolist() + self._locked_effort
         self._last_publish_mono_ns = self._steady.now().nanoseconds
         self._state_pub.publish(msg)
 

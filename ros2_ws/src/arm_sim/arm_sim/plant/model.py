@@ -50,14 +50,19 @@ def paper_arm(m1: float = 1.0, m2: float = 2.0, l1: float = 1.0, l2: float = 2.0
     return model
 
 
-def _reduce(model: pin.Model, joints: Sequence[str], reference: np.ndarray) -> pin.Model:
-    """Lock every joint not in ``joints`` at ``reference``."""
+def _reduce(model: pin.Model, joints: Sequence[str], reference: np.ndarray
+            ) -> tuple[pin.Model, dict[str, float]]:
+    """Lock every joint not in ``joints`` at ``reference``; the locked joints' positions."""
     known = [name for name in model.names[1:]]
     unknown = [name for name in joints if name not in known]
     if unknown:
         raise PlantError(f"model has no joints {unknown}; it has {known}")
-    locked = [model.getJointId(name) for name in known if name not in joints]
-    return pin.buildReducedModel(model, locked, reference) if locked else model
+    locked = {name: float(reference[model.joints[model.getJointId(name)].idx_q])
+              for name in known if name not in joints}
+    if not locked:
+        return model, {}
+    ids = [model.getJointId(name) for name in locked]
+    return pin.buildReducedModel(model, ids, reference), locked
 
 
 def load_arm(robot: str, joints: Sequence[str] | None = None) -> "ArmModel":
@@ -86,17 +91,20 @@ def load_arm(robot: str, joints: Sequence[str] | None = None) -> "ArmModel":
                              f"example-robot-data name ({exc})") from None
         model, reference = wrapper.model, wrapper.q0
     selected = tuple(joints) if joints else ARM_JOINTS.get(robot, tuple(model.names[1:]))
-    model = _reduce(model, selected, reference)
-    return ArmModel(model, name=robot)
+    model, locked = _reduce(model, selected, reference)
+    return ArmModel(model, name=robot, locked_joints=locked)
 
 
 class ArmModel:
     """A Pinocchio model with one ``data``, and the quantities the project needs.
 
     All joints must be one-DOF (``nq == nv``): positions are joint angles in rad.
+    ``locked_joints`` are the robot's other joints, fixed at these positions (rad):
+    held by something else, as joints another controller drives on a real robot.
     """
 
-    def __init__(self, model: pin.Model, *, name: str = "") -> None:
+    def __init__(self, model: pin.Model, *, name: str = "",
+                 locked_joints: dict[str, float] | None = None) -> None:
         if model.nq != model.nv:
             raise PlantError(f"model {name or model.name} has joints with nq != nv "
                              "(continuous or free joints); use one-DOF joints")
@@ -105,6 +113,7 @@ class ArmModel:
         self.name = name or model.name
         self.joint_names: tuple[str, ...] = tuple(model.names[1:])
         self.n_joints = model.nv
+        self.locked_joints = dict(locked_joints or {})
         effort = np.asarray(model.effortLimit, dtype=float)
         self.effort_limits = np.where(effort > 0, effort, np.inf) if effort.size else \
             np.full(self.n_joints, np.inf)
