@@ -21,7 +21,8 @@ time (see :mod:`rbfntsm_controller.nodes.recorder_node`), not a header stamp.
 
 from .common import METADATA_VERSION, Storage, jazzy_typestore
 from .qos import qos_from_profile
-from .reader import BagInfo, BagMessage, bag_custom_data, bag_info, bag_topics, read_bag
+from .reader import (BagInfo, BagMessage, BagTopic, RawBagMessage, bag_connections,
+                     bag_custom_data, bag_info, bag_topics, read_bag, read_bag_raw)
 from .writer import BagRecorder, BagSummary
 
 __all__ = [
@@ -30,11 +31,15 @@ __all__ = [
     "BagMessage",
     "BagRecorder",
     "BagSummary",
+    "BagTopic",
+    "RawBagMessage",
     "Storage",
+    "bag_connections",
     "bag_custom_data",
     "bag_info",
     "bag_topics",
     "jazzy_typestore",
     "qos_from_profile",
     "read_bag",
+    "read_bag_raw",
 ]

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any, Collection, Iterator, NamedTuple
 
 import yaml
-from rosbags.interfaces import Connection, MessageDefinitionFormat
+from rosbags.interfaces import Connection, MessageDefinitionFormat, Qos
 from rosbags.rosbag2 import Reader
 from rosbags.serde import SerdeError
 from rosbags.typesys import get_types_from_idl, get_types_from_msg
@@ -39,6 +39,24 @@ class BagMessage(NamedTuple):
     """The bag's (receive) timestamp, ns."""
     message: Any
     """A rosbags message object (fields named as in rclpy's message classes)."""
+
+
+class RawBagMessage(NamedTuple):
+    """One recorded message as stored: CDR bytes (with the 4-byte encapsulation header)."""
+
+    topic: str
+    msgtype: str
+    timestamp_ns: int
+    data: bytes
+
+
+class BagTopic(NamedTuple):
+    """A topic as the bag stores it (``ros2 bag play`` re-offers ``offered_qos``)."""
+
+    topic: str
+    msgtype: str
+    offered_qos: tuple[Qos, ...]
+    count: int
 
 
 class BagInfo(NamedTuple):
@@ -72,6 +90,27 @@ def read_bag(path: str | os.PathLike[str],
         _select(reader.connections, topics)
         _typestore_for(reader.connections)
     return _messages(Path(path), topics)
+
+
+def read_bag_raw(path: str | os.PathLike[str],
+                 topics: Collection[str] | None = None) -> Iterator[RawBagMessage]:
+    """Yield the messages of ``topics`` (all if None) undecoded, in bag-timestamp order.
+
+    For re-publishing (``bag_player``) and re-writing a bag without a round trip
+    through message objects. The bag is opened (checked) before this returns.
+    """
+    with _open(path) as reader:
+        _select(reader.connections, topics)
+    return _raw_messages(Path(path), topics)
+
+
+def bag_connections(path: str | os.PathLike[str]) -> tuple[BagTopic, ...]:
+    """Every topic of the bag with its type, offered QoS profiles and message count."""
+    with _open(path) as reader:
+        return tuple(BagTopic(conn.topic, conn.msgtype,
+                              tuple(getattr(conn.ext, "offered_qos_profiles", ()) or ()),
+                              conn.msgcount)
+                     for conn in reader.connections)
 
 
 def bag_topics(path: str | os.PathLike[str]) -> dict[str, str]:
@@ -121,6 +160,18 @@ def _messages(path: Path, topics: Collection[str] | None) -> Iterator[BagMessage
         except BagError:
             raise
         except Exception as exc:  # rosbags ReaderError, SerdeError, struct/zstd errors
+            raise BagError(f"cannot read messages of bag {path}: {exc}") from exc
+
+
+def _raw_messages(path: Path, topics: Collection[str] | None) -> Iterator[RawBagMessage]:
+    with _open(path) as reader:
+        connections = _select(reader.connections, topics)
+        if not connections:
+            return
+        try:
+            for conn, timestamp, raw in reader.messages(connections=connections):
+                yield RawBagMessage(conn.topic, conn.msgtype, timestamp, bytes(raw))
+        except Exception as exc:  # rosbags ReaderError, zstd errors
             raise BagError(f"cannot read messages of bag {path}: {exc}") from exc
 
 

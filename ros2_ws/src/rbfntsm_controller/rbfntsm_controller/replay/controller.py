@@ -1,0 +1,152 @@
+"""Replay a recorded run through a fresh controller and compare its efforts with the recorded ones.
+
+The recorded inputs go, in recorded order, through a new
+:class:`~rbfntsm_controller.session.ControllerSession`, the class the node's
+callbacks call, so the replay takes the node's code path: the same reader, core,
+law, trajectory acceptance, fault and timeout handling.
+
+Pairing the computed commands with the recorded ones
+    The controller publishes exactly one command per joint state it answers (the
+    law's effort, or zero on a fault) and otherwise only zero efforts: on a state
+    timeout and when it stops. Its commands come from one reliable publisher, so the
+    bag holds them in the order they were published. The replay produces its
+    commands the same way and pairs them in order, the i-th computed with the i-th
+    recorded:
+
+    - a state the session skips (a joint missing, a NaN, a stamp that does not
+      advance, such as a lockstep plant's republished state) produces no command,
+      here as live;
+    - a state the live controller never answered (its depth-1 queue dropped it, or it
+      arrived before the subscription matched) but the recorder has: when the bag has
+      ``~/controller_state`` (one per answered state, with its stamp), such a state is
+      not fed, unless the session would fault on it (a fault publishes no controller
+      state);
+    - when the bag's timestamps are on the wall clock, a gap longer than
+      ``state_timeout`` between the last answered state and the next state replays
+      the timeout (zero effort, reset), as the node's 20 ms steady timer would have
+      (a gap within 20 ms past the timeout is ambiguous);
+    - recorded commands after the last computed one that are all zero are the stop's
+      (and a timeout's after the run): reported, not compared. Any other surplus, on
+      either side, parts the two at the first unpaired command.
+
+Trajectory receipt time: see :mod:`.recorded`.
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import NamedTuple
+
+import numpy as np
+
+from ..errors import BagError
+from ..laws import DynamicsModel
+from ..session import ControllerSession, StepKind
+from .deviation import Deviation, Parting, compare
+from .recorded import InputKind, RecordedRun, answered_live, state_stamp_ns
+
+
+class ComputedCommand(NamedTuple):
+    """A command the replayed controller published."""
+
+    kind: str
+    """``command``, ``fault`` or ``timeout``."""
+    input_index: int
+    """The joint state it answers (index in ``RecordedRun.inputs``); for a timeout, the
+    state whose late arrival revealed it."""
+    stamp_ns: int
+    """That joint state's stamp, ns."""
+    effort: np.ndarray
+
+
+class ControllerReplay(NamedTuple):
+    run: RecordedRun
+    computed: tuple[ComputedCommand, ...]
+    skipped: dict[str, int]
+    """Skip reasons (numbers included) -> count."""
+    not_seen_live: int
+    """States the live controller never answered, left out (see the module doc)."""
+    trailing_zeros: int
+    """Recorded zero commands after the last computed one (the stop)."""
+    recorded: np.ndarray
+    """The paired recorded efforts, (paired, joints), then any unpaired surplus."""
+    efforts: np.ndarray
+    """The computed efforts, as ``recorded``."""
+    deviation: Deviation
+    unpaired: str
+    """Why the counts differ, or ''."""
+
+    @property
+    def paired(self) -> int:
+        return min(len(self.computed), len(self.run.commands) - self.trailing_zeros)
+
+
+def replay_controller(run: RecordedRun, *, tolerance: float = 0.0,
+                      model: DynamicsModel | None = None) -> ControllerReplay:
+    """Feed ``run``'s inputs through a new session and compare (see the module doc)."""
+    session = ControllerSession(run.params, model=model)
+    computed: list[ComputedCommand] = []
+    skipped: dict[str, int] = {}
+    not_seen = 0
+    for index, item in enumerate(run.inputs):
+        if item.kind is InputKind.TRAJECTORY:
+            session.on_trajectory(item.message, item.now_ns)
+            continue
+        if item.kind is InputKind.RETUNE:
+            session.retune(item.message.values)
+            continue
+        stamp_ns = state_stamp_ns(item.message)
+        if run.wall_clock_timestamps and session.check_state_timeout(item.timestamp_ns) is not None:
+            computed.append(ComputedCommand("timeout", index, stamp_ns, session.zero_effort.copy()))
+        candidate = session
+        if run.answered_stamps is not None and not answered_live(run.answered_stamps, stamp_ns):
+            candidate = copy.deepcopy(session)
+        result = candidate.on_joint_state(item.message, item.timestamp_ns)
+        if result.kind is StepKind.COMMAND and candidate is not session:
+            not_seen += 1  # it would have been answered: the live controller never saw it
+            continue
+        session = candidate
+        if result.kind is StepKind.SKIPPED:
+            skipped[result.reason] = skipped.get(result.reason, 0) + 1
+            continue
+        computed.append(ComputedCommand(result.kind.value, index, stamp_ns, result.effort))
+    return _compare(run, tuple(computed), skipped, not_seen, tolerance)
+
+
+def _compare(run: RecordedRun, computed: tuple[ComputedCommand, ...], skipped: dict[str, int],
+             not_seen: int, tolerance: float) -> ControllerReplay:
+    joints = run.params.joints
+    recorded = [command.effort for command in run.commands]
+    wrong = next((k for k, effort in enumerate(recorded) if effort.shape != (len(joints),)), None)
+    if wrong is not None:
+        raise BagError(f"bag {run.path}: recorded command {wrong} on {run.topics.commands} has "
+                       f"{recorded[wrong].size} values; the controller drives {len(joints)} "
+                       f"joints {list(joints)}")
+    surplus = recorded[len(computed):]
+    trailing = len(surplus) if all(not effort.any() for effort in surplus) else 0
+    recorded = recorded[:len(recorded) - trailing]
+    paired = min(len(computed), len(recorded))
+    unpaired = ""
+    if len(recorded) > paired:
+        unpaired = (f"{len(recorded) - paired} recorded command(s) after the last computed "
+                    "one, not all zero")
+    elif len(computed) > paired:
+        unpaired = f"{len(computed) - paired} computed command(s) have no recorded counterpart"
+    efforts = np.array([c.effort for c in computed], dtype=float).reshape(-1, len(joints))
+    recorded_array = np.array(recorded, dtype=float).reshape(-1, len(joints))
+    deviation = compare(recorded_array[:paired], efforts[:paired], joints, tolerance)
+    if unpaired and deviation.first_parting is None:
+        # the sequences part where one of them ends
+        deviation = deviation._replace(first_parting=_end_parting(
+            recorded_array, efforts, paired, joints))
+    return ControllerReplay(run, computed, skipped, not_seen, trailing, recorded_array, efforts,
+                            deviation, unpaired)
+
+
+def _end_parting(recorded: np.ndarray, computed: np.ndarray, row: int,
+                 joints: tuple[str, ...]) -> Parting:
+    """Where one sequence ends: the first unpaired row (NaN on the side that has none)."""
+    def value(array: np.ndarray) -> float:
+        return float(array[row, 0]) if row < len(array) else float("nan")
+
+    return Parting(row, joints[0], value(recorded), value(computed))

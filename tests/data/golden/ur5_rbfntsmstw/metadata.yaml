@@ -1,0 +1,193 @@
+rosbag2_bagfile_information:
+  compression_format: ''
+  compression_mode: ''
+  custom_data:
+    controller_params: "rbfntsm_controller:\n  ros__parameters:\n    law: rbfntsmstw\n\
+      \    joints:\n    - shoulder_pan_joint\n    - shoulder_lift_joint\n    - elbow_joint\n\
+      \    - wrist_1_joint\n    - wrist_2_joint\n    - wrist_3_joint\n    period:
+      0.002\n    gamma_p: 11\n    gamma_q: 9\n    lambda:\n    - 30.0\n    - 30.0\n\
+      \    - 30.0\n    - 30.0\n    - 30.0\n    - 30.0\n    mbar:\n    - 0.2322854\n\
+      \    - -0.0907937\n    - 0.0\n    - 0.0\n    - 2.0e-07\n    - -0.0038088\n \
+      \   - -0.0907937\n    - 0.5825235\n    - 0.1890928\n    - 0.0551523\n    - 0.0\n\
+      \    - 0.0\n    - 0.0\n    - 0.1890928\n    - 0.1890934\n    - 0.0551523\n \
+      \   - 0.0\n    - 0.0\n    - 0.0\n    - 0.0551523\n    - 0.0551523\n    - 0.0536018\n\
+      \    - 0.0\n    - 0.0\n    - 2.0e-07\n    - 0.0\n    - 0.0\n    - 0.0\n    -
+      0.056286\n    - 0.0\n    - -0.0038088\n    - 0.0\n    - 0.0\n    - 0.0\n   \
+      \ - 0.0\n    - 0.0038088\n    acceleration_filter: 0.0\n    effort_limits:\n\
+      \    - 150.0\n    - 150.0\n    - 150.0\n    - 28.0\n    - 28.0\n    - 28.0\n\
+      \    ntsmc:\n      k_sw:\n      - 10.0\n      - 10.0\n      - 10.0\n      -
+      10.0\n      - 10.0\n      - 10.0\n    stw:\n      alpha:\n      - 2.0\n    \
+      \  - 2.0\n      - 2.0\n      - 2.0\n      - 2.0\n      - 2.0\n      beta:\n\
+      \      - 2.0\n      - 2.0\n      - 2.0\n      - 2.0\n      - 2.0\n      - 2.0\n\
+      \    rbfntsmstw:\n      nodes1:\n      - 18\n      - 18\n      - 18\n      -
+      18\n      - 18\n      - 18\n      nodes2:\n      - 25\n      - 25\n      - 25\n\
+      \      - 25\n      - 25\n      - 25\n      sigma1:\n      - 0.2\n      - 0.2\n\
+      \      - 0.2\n      - 0.2\n      - 0.2\n      - 0.2\n      sigma2:\n      -
+      0.2\n      - 0.2\n      - 0.2\n      - 0.2\n      - 0.2\n      - 0.2\n     \
+      \ delta1:\n      - 40.0\n      - 40.0\n      - 40.0\n      - 40.0\n      - 40.0\n\
+      \      - 40.0\n      delta2:\n      - 15.0\n      - 15.0\n      - 15.0\n   \
+      \   - 15.0\n      - 15.0\n      - 15.0\n      centre_range:\n      - -1.0\n\
+      \      - 1.0\n      centre_layout: diagonal\n      input_pairing: wrap\n   \
+      \   leakage: 0.0\n      weight_limit: 0.0\n    tdc:\n      kp:\n      - 900.0\n\
+      \      - 900.0\n      - 900.0\n      - 900.0\n      - 900.0\n      - 900.0\n\
+      \      kd:\n      - 60.0\n      - 60.0\n      - 60.0\n      - 60.0\n      -
+      60.0\n      - 60.0\n    ctc:\n      kp:\n      - 900.0\n      - 900.0\n    \
+      \  - 900.0\n      - 900.0\n      - 900.0\n      - 900.0\n      kd:\n      -
+      60.0\n      - 60.0\n      - 60.0\n      - 60.0\n      - 60.0\n      - 60.0\n\
+      \    pid:\n      kp:\n      - 11287.1\n      - 28305.6\n      - 9188.31\n  \
+      \    - 2604.59\n      - 2735.01\n      - 185.074\n      ki:\n      - 225741.0\n\
+      \      - 566113.0\n      - 183766.0\n      - 52091.7\n      - 54700.3\n    \
+      \  - 3701.48\n      kd:\n      - 188.118\n      - 471.76\n      - 153.138\n\
+      \      - 43.41\n      - 45.584\n      - 3.085\n      k_ff:\n      - 0.0\n  \
+      \    - 0.0\n      - 0.0\n      - 0.0\n      - 0.0\n      - 0.0\n      i_clamp:
+      []\n    state_timeout: 0.5\n    command_topic: /effort_controller/commands\n\
+      \    joint_states_topic: /joint_states\n"
+    controller_params_file: 
+      /tmp/rbfntsm-golden-jp25mey7/ur5_rbfntsmstw/rbfntsmstw/controller_params.yaml
+    controller_params_source: topic /rbfntsm_controller/parameters
+    duration: '0.5'
+    golden: 'tests/data/regenerate.py: config/ur5.yaml, rbfntsmstw, 0.5 s, lockstep'
+    law: rbfntsmstw
+    mode: lockstep
+    package_version: 0.1.0
+    plant_params: "plant_node:\n  ros__parameters:\n    robot: ur5\n    joints: []\n\
+      \    initial_position:\n    - 0.0\n    - -1.5708\n    - 1.5708\n    - -1.5708\n\
+      \    - -1.5708\n    - 0.0\n    initial_velocity: []\n    rate: 500.0\n    physics_substep:
+      0.001\n    integrator: euler\n    gravity_compensation: false\n    friction:\n\
+      \      viscous: []\n      coulomb: []\n    disturbance:\n      constant: []\n\
+      \      amplitude: []\n      frequency: 0.0\n      noise_std: []\n    noise:\n\
+      \      position_std: 0.0\n      velocity_std: 0.0\n    seed: 0\n    command_timeout:
+      0.5\n    lockstep: true\n    publish_clock: true\n    wait_for_subscribers:
+      2\n    lockstep_watchdog: 1.0\n    stop_after: 0.5\n    start_time: 1.0\n"
+    recorder: rbfntsm_controller/recorder_node
+    recording_started: '2026-12-13T08:05:05.284077+00:00'
+    storage: mcap
+    timestamp_source: system
+    use_sim_time: 'true'
+  duration:
+    nanoseconds: 5985262243
+  files:
+  - duration:
+      nanoseconds: 5985262243
+    message_count: 1022
+    path: ur5_rbfntsmstw.mcap
+    starting_time:
+      nanoseconds_since_epoch: 1797149105614216051
+  message_count: 1022
+  relative_file_paths:
+  - ur5_rbfntsmstw.mcap
+  ros_distro: rosbags
+  starting_time:
+    nanoseconds_since_epoch: 1797149105614216051
+  storage_identifier: mcap
+  topics_with_message_count:
+  - message_count: 250
+    topic_metadata:
+      name: /joint_states
+      offered_qos_profiles: []
+      serialization_format: cdr
+      type: sensor_msgs/msg/JointState
+      type_description_hash: 
+        RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
+  - message_count: 251
+    topic_metadata:
+      name: /effort_controller/commands
+      offered_qos_profiles: []
+      serialization_format: cdr
+      type: std_msgs/msg/Float64MultiArray
+      type_description_hash: 
+        RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f
+  - message_count: 1
+    topic_metadata:
+      name: /rbfntsm_controller/joint_trajectory
+      offered_qos_profiles: []
+      serialization_format: cdr
+      type: trajectory_msgs/msg/JointTrajectory
+      type_description_hash: 
+        RIHS01_179b33eba59d676f6d967ac71fe35e7ca2f64b2f3928f4a018cec115e213796e
+  - message_count: 267
+    topic_metadata:
+      name: /clock
+      offered_qos_profiles: []
+      serialization_format: cdr
+      type: rosgraph_msgs/msg/Clock
+      type_description_hash: 
+        RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
+  - message_count: 1
+    topic_metadata:
+      name: /rbfntsm_controller/trajectory_status
+      offered_qos_profiles: []
+      serialization_format: cdr
+      type: std_msgs/msg/String
+      type_description_hash: 
+        RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
+  - message_count: 250
+    topic_metadata:
+      name: /rbfntsm_controller/controller_state
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: std_msgs/msg/Float64MultiArray
+      type_description_hash: 
+        RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f
+  - message_count: 1
+    topic_metadata:
+      name: /rbfntsm_controller/parameters
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: transient_local
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: std_msgs/msg/String
+      type_description_hash: 
+        RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
+  - message_count: 1
+    topic_metadata:
+      name: /plant_node/parameters
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: transient_local
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: std_msgs/msg/String
+      type_description_hash: 
+        RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
+  version: 9

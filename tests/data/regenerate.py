@@ -1,0 +1,104 @@
+"""Regenerate the golden bags under tests/data/golden/ with ``rbfntsm-run`` in lockstep mode.
+
+    source scripts/env.sh
+    python tests/data/regenerate.py            # all of them
+    python tests/data/regenerate.py --only paper_2dof_ntsmc ur5_rbfntsmstw
+
+For each golden run (:data:`GOLDEN`): ``rbfntsm-run --mode lockstep`` of the config
+and law for a short duration, into a temporary directory; the bag it recorded is
+then copied into ``tests/data/golden/<name>/`` with zstd compression (mcap chunks):
+the same topics, types, offered QoS, custom data, timestamps and CDR bytes, only
+stored smaller. Each new bag must replay to zero deviation (``rbfntsm-replay``'s
+code) before it replaces the old one. See tests/data/README.md for when to run this.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+from typing import NamedTuple
+
+from arm_sim.tools.processes import resolve_executable
+from rbfntsm_controller.bags import BagRecorder, bag_connections, bag_custom_data, read_bag_raw
+from rbfntsm_controller.replay import load_recorded_run, replay_controller
+
+REPO = Path(__file__).resolve().parents[2]
+GOLDEN_DIR = Path(__file__).resolve().parent / "golden"
+
+
+class GoldenRun(NamedTuple):
+    name: str
+    config: str
+    """Relative to the repository root (rbfntsm-run runs there)."""
+    law: str
+    duration: float
+    """s of the run."""
+
+
+GOLDEN = (
+    GoldenRun("paper_2dof_ntsmc", "config/paper_2dof_stable.yaml", "ntsmc", 2.0),
+    GoldenRun("paper_2dof_stw", "config/paper_2dof_stable.yaml", "stw", 2.0),
+    GoldenRun("paper_2dof_rbfntsmstw", "config/paper_2dof_stable.yaml", "rbfntsmstw", 2.0),
+    GoldenRun("paper_2dof_tdc", "config/paper_2dof_stable.yaml", "tdc", 2.0),
+    GoldenRun("paper_2dof_pid", "config/paper_2dof_stable.yaml", "pid", 2.0),
+    GoldenRun("ur5_rbfntsmstw", "config/ur5.yaml", "rbfntsmstw", 0.5),
+)
+"""ctc is left out: computed torque needs the robot model, which the controller node
+does not have (it runs offline only), so there is no ROS run of it to record."""
+
+
+def record(run: GoldenRun, scratch: Path) -> Path:
+    """One lockstep run; returns the bag directory rbfntsm-run wrote."""
+    out = scratch / run.name
+    command = [sys.executable, str(resolve_executable("arm_sim", "rbfntsm-run")),
+               "--config", run.config, "--law", run.law, "--duration", repr(run.duration),
+               "--mode", "lockstep", "--out", str(out)]
+    print(f"[regenerate] {run.name}: {' '.join(command[1:])}", flush=True)
+    subprocess.run(command, cwd=REPO, check=True, stdout=subprocess.DEVNULL)
+    return out / run.law / "bag"
+
+
+def copy_compressed(source: Path, target: Path, note: str) -> None:
+    """``source`` -> ``target`` (must not exist), zstd-compressed, message for message."""
+    custom = {**bag_custom_data(source), "golden": note}
+    with BagRecorder(target, custom_data=custom, compress=True) as bag:
+        for topic in bag_connections(source):
+            bag.add_topic(topic.topic, topic.msgtype, qos=topic.offered_qos)
+        for message in read_bag_raw(source):
+            bag.write_raw(message.topic, message.timestamp_ns, message.data)
+
+
+def check(bag: Path) -> None:
+    replay = replay_controller(load_recorded_run(bag))
+    if not replay.deviation.within_tolerance or replay.paired == 0:
+        raise SystemExit(f"[regenerate] {bag} does not replay exactly: {replay.deviation}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--only", nargs="+", choices=[run.name for run in GOLDEN],
+                        help="regenerate these only")
+    args = parser.parse_args(argv)
+    runs = [run for run in GOLDEN if not args.only or run.name in args.only]
+    with tempfile.TemporaryDirectory(prefix="rbfntsm-golden-") as scratch:
+        for run in runs:
+            recorded = record(run, Path(scratch))
+            staged = Path(scratch) / "golden" / run.name  # the .mcap is named after it
+            copy_compressed(recorded, staged, f"tests/data/regenerate.py: {run.config}, "
+                            f"{run.law}, {run.duration:g} s, lockstep")
+            check(staged)
+            target = GOLDEN_DIR / run.name
+            if target.exists():
+                shutil.rmtree(target)
+            shutil.copytree(staged, target)
+            size = sum(f.stat().st_size for f in target.iterdir())
+            print(f"[regenerate] {run.name}: {size / 1024:.0f} KiB in {target}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
