@@ -139,7 +139,7 @@ def bag_with(tmp_path: Path, topics: dict[str, str], messages=(), custom=None) -
     ("no parameters", "stores no controller parameters (no /rbfntsm_controller/parameters "
                       "messages, no 'controller_params' custom data): give them with "
                       "--config FILE"),
-    ("bad tolerance", "--tolerance must be >= 0"),
+    ("bad tolerance", "tolerance must be >= 0, got -1"),
 ])
 def test_cli_bad_input_is_exit_2_with_a_clear_message(capsys, tmp_path, case, reason):
     params = {"controller_params": load_recorded_run(NTSMC).params.to_yaml()}

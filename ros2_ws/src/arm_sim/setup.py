@@ -24,6 +24,7 @@ setup(
             'rbfntsm-experiment = arm_sim.tools.experiment:main',
             'rbfntsm-check-tde = arm_sim.tools.check_tde:main',
             'rbfntsm-run = arm_sim.tools.run_closed_loop:main',
+            'rbfntsm-replay-plant = arm_sim.tools.replay_plant:main',
         ],
     },
 )

@@ -9,10 +9,10 @@
   the open-loop plant replay of ``arm_sim`` (``rbfntsm-replay-plant``).
 """
 
-from .controller import ComputedCommand, ControllerReplay, replay_controller
+from .controller import ComputedCommand, ControllerReplay, replay_bag, replay_controller
 from .deviation import Deviation, Parting, compare
 from .recorded import InputKind, RecordedCommand, RecordedInput, RecordedRun, load_recorded_run
 
 __all__ = ["ComputedCommand", "ControllerReplay", "Deviation", "InputKind", "Parting",
            "RecordedCommand", "RecordedInput", "RecordedRun", "compare", "load_recorded_run",
-           "replay_controller"]
+           "replay_bag", "replay_controller"]

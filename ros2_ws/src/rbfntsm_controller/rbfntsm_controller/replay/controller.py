@@ -35,15 +35,18 @@ Trajectory receipt time: see :mod:`.recorded`.
 from __future__ import annotations
 
 import copy
+import os
 from typing import NamedTuple
 
 import numpy as np
 
-from ..errors import BagError
+from ..errors import BagError, InputError
 from ..laws import DynamicsModel
+from ..params import DEFAULT_NODE_NAME, load_controller_params
 from ..session import ControllerSession, StepKind
 from .deviation import Deviation, Parting, compare
-from .recorded import InputKind, RecordedRun, answered_live, state_stamp_ns
+from .recorded import (InputKind, RecordedRun, answered_live, load_recorded_run,
+                       state_stamp_ns)
 
 
 class ComputedCommand(NamedTuple):
@@ -111,6 +114,19 @@ def replay_controller(run: RecordedRun, *, tolerance: float = 0.0,
             continue
         computed.append(ComputedCommand(result.kind.value, index, stamp_ns, result.effort))
     return _compare(run, tuple(computed), skipped, not_seen, tolerance)
+
+
+def replay_bag(bag: str | os.PathLike[str], *, config: str | os.PathLike[str] | None = None,
+               tolerance: float = 0.0, controller: str = DEFAULT_NODE_NAME) -> ControllerReplay:
+    """Load the run at ``bag`` and replay it, with the parameters of ``config`` (a
+    parameter YAML with the controller's section) or those stored with the run."""
+    if not tolerance >= 0:
+        raise InputError(f"tolerance must be >= 0, got {tolerance}")
+    params = (load_controller_params(config, node_name=controller) if config is not None
+              else None)
+    run = load_recorded_run(bag, params=params, params_source=f"--config {config}",
+                            controller=controller)
+    return replay_controller(run, tolerance=tolerance)
 
 
 def _compare(run: RecordedRun, computed: tuple[ComputedCommand, ...], skipped: dict[str, int],

@@ -27,8 +27,8 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import RbfntsmError
-from ..params import DEFAULT_NODE_NAME, load_controller_params
-from ..replay import ControllerReplay, InputKind, load_recorded_run, replay_controller
+from ..params import DEFAULT_NODE_NAME
+from ..replay import ControllerReplay, InputKind, replay_bag
 from ..replay.deviation import deviation_lines, parting_table
 
 PROG = "rbfntsm-replay"
@@ -53,17 +53,6 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--steps", action="store_true",
                         help="with --json: every paired step's stamp, recorded and computed effort")
     return parser.parse_args(argv)
-
-
-def replay_from_args(args: argparse.Namespace) -> ControllerReplay:
-    """Load and replay as the command line says (raises RbfntsmError / OSError)."""
-    if not args.tolerance >= 0:
-        raise RbfntsmError(f"--tolerance must be >= 0 N m, got {args.tolerance}")
-    params = (load_controller_params(args.config, node_name=args.controller)
-              if args.config is not None else None)
-    run = load_recorded_run(args.bag, params=params, params_source=f"--config {args.config}",
-                            controller=args.controller)
-    return replay_controller(run, tolerance=args.tolerance)
 
 
 def step_label(replay: ControllerReplay, row: int) -> str:
@@ -144,7 +133,8 @@ def report_lines(replay: ControllerReplay) -> list[str]:
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     try:
-        replay = replay_from_args(args)
+        replay = replay_bag(args.bag, config=args.config, tolerance=args.tolerance,
+                            controller=args.controller)
     except (RbfntsmError, OSError) as exc:
         print(f"{PROG}: {exc}", file=sys.stderr)
         return BAD_INPUT
