@@ -454,3 +454,30 @@ def test_parameter_topics_set_custom_data(topic: str, expected: dict) -> None:
     from rbfntsm_controller.bags.recording import parameters_custom_data
 
     assert parameters_custom_data(topic, "c:\n  ros__parameters:\n    law: ntsmc\n") == expected
+
+
+# --- what bag_player plays (rbfntsm_controller.bags.playback), no middleware ---------------
+
+def test_playback_topics_selection_and_qos() -> None:
+    from rbfntsm_controller.bags import BagTopic
+    from rbfntsm_controller.bags.playback import (PLAYBACK_DEPTH, PlaybackTopic, due_ns,
+                                                  playback_topics)
+
+    latched = RELIABLE._replace(durability=QosDurability.TRANSIENT_LOCAL)
+    best_effort = RELIABLE._replace(reliability=QosReliability.BEST_EFFORT)
+    connections = (BagTopic("/joint_states", "sensor_msgs/msg/JointState", (), 10),
+                   BagTopic("/clock", "rosgraph_msgs/msg/Clock", (best_effort,), 10),
+                   BagTopic("/c/parameters", "std_msgs/msg/String", (latched,), 1))
+    assert playback_topics(connections) == (
+        PlaybackTopic("/joint_states", "sensor_msgs/msg/JointState", True, False, PLAYBACK_DEPTH),
+        PlaybackTopic("/clock", "rosgraph_msgs/msg/Clock", False, False, PLAYBACK_DEPTH),
+        PlaybackTopic("/c/parameters", "std_msgs/msg/String", True, True, 1))
+    assert [t.topic for t in playback_topics(connections, publish_clock=True)] == [
+        "/joint_states", "/c/parameters"]
+    assert [t.topic for t in playback_topics(connections, include=["/clock", "/joint_states"],
+                                             exclude=["/clock"])] == ["/joint_states"]
+    with pytest.raises(BagError, match=r"no topic\(s\) \['/commands'\]"):
+        playback_topics(connections, exclude=["/commands"])
+    assert due_ns(3_000, 1_000, 2.0) == 1_000 and due_ns(3_000, 1_000, 0.5) == 4_000
+    with pytest.raises(BagError, match="rate must be > 0"):
+        due_ns(0, 0, 0.0)

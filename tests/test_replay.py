@@ -17,7 +17,7 @@ import pytest
 from golden import GOLDEN_BAGS, GOLDEN_DIR, check_golden
 from rbfntsm_controller.bags import (BagRecorder, bag_connections, bag_custom_data, bag_info,
                                      jazzy_typestore, read_bag, read_bag_raw)
-from rbfntsm_controller.params import LAW_NAMES, load_controller_params
+from rbfntsm_controller.params import LAW_NAMES
 from rbfntsm_controller.replay import load_recorded_run, recorded, replay_controller
 from rbfntsm_controller.tools import replay as replay_tool
 
@@ -114,7 +114,8 @@ def test_cli_exit_status_and_json(capsys, tmp_path):
     assert parting["deviation"] == parting["computed"] - parting["recorded"] != 0
     steps = document["steps"]
     assert len(steps) == document["paired"] == 200
-    assert steps[0]["computed"] == steps[0]["recorded"] and steps[1]["computed"] != steps[1]["recorded"]
+    assert steps[0]["computed"] == steps[0]["recorded"]
+    assert steps[1]["computed"] != steps[1]["recorded"]
     # the same run within a tolerance wider than what the gain change makes
     code, out, _ = run_tool(capsys, NTSMC, "--config", changed, "--tolerance",
                             str(max(document["max_abs"]) * 1.01))

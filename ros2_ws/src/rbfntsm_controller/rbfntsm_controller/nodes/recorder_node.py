@@ -46,7 +46,6 @@ Shutdown
 
 from __future__ import annotations
 
-import importlib
 import signal
 import threading
 import time
@@ -61,7 +60,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import String
@@ -83,6 +82,7 @@ from ..bags.recording import (
     request_policies,
 )
 from ..errors import BagError
+from .message_types import keep_last_qos, message_class
 
 DISCOVERY_PERIOD = 0.1
 """Graph query period for topics not yet subscribed, s (steady clock)."""
@@ -90,22 +90,8 @@ SPIN_TIMEOUT = 0.1
 """Longest wait of one ``spin_once``: the reaction time to a signal, s."""
 
 
-def message_class(msgtype: str) -> type:
-    """``pkg/msg/Name`` -> the rclpy message class (needed for the type support)."""
-    package, _, name = msgtype.split("/")
-    try:
-        return getattr(importlib.import_module(f"{package}.msg"), name)
-    except (ImportError, AttributeError) as exc:
-        raise BagError(f"message type {msgtype} is not installed: {exc}") from exc
-
-
 def subscription_qos(policies: RequestPolicies) -> QoSProfile:
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
-        reliability=(ReliabilityPolicy.RELIABLE if policies.reliable
-                     else ReliabilityPolicy.BEST_EFFORT),
-        durability=(DurabilityPolicy.TRANSIENT_LOCAL if policies.transient_local
-                    else DurabilityPolicy.VOLATILE))
+    return keep_last_qos(SUBSCRIPTION_DEPTH, policies.reliable, policies.transient_local)
 
 
 class RecorderNode(Node):

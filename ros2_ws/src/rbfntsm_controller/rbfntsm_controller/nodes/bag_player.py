@@ -1,0 +1,253 @@
+"""bag_player: publish a bag's messages on their topics with their recorded timing.
+
+    ros2 run rbfntsm_controller bag_player --ros-args -p bag:=tests/data/golden/paper_2dof_ntsmc \\
+        -p "topics:=[/clock, /joint_states, /rbfntsm_controller/joint_trajectory]"
+
+Parameters
+    ``bag`` (string, required): the bag directory (or .mcap/.db3 file).
+    ``rate`` (double, 1.0): playback speed; 2.0 plays twice as fast.
+    ``topics`` (string[], all): the topics to play.
+    ``exclude_topics`` (string[], none): topics not to play, e.g. the recorded
+    ``/effort_controller/commands`` when a live plant listens.
+    ``clock`` (bool, false): publish ``/clock`` with each message's bag timestamp just
+    before it (``ros2 bag play --clock``); the recorded ``/clock`` is then not played.
+    Only meaningful when the bag timestamps are the time the subscribers should run
+    on: a bag recorded with ``timestamp_source: node`` under sim time. ``rbfntsm-run``
+    records wall-clock timestamps; play its recorded ``/clock`` instead.
+    ``start_offset`` (double, 0.0): skip this much bag time from the start, s.
+    ``wait_for_topics`` (string[], none): start only once each of these (played)
+    topics has a subscriber, so the first messages are not lost to discovery.
+    ``wait_timeout`` (double, 30.0): give up waiting after this long, s (0: never).
+    ``exit_when_done`` (bool, true): exit after the last message (once reliable
+    subscribers acknowledged it); false: stay, so latched topics keep serving.
+    ``lockstep_topic`` (string, ""): after each message on this topic (``/joint_states``)
+    wait for a message on ``answer_topic`` (``/effort_controller/commands``) before
+    going on, for at most ``answer_timeout`` (1.0 s): the lockstep plant's pacing. The
+    recorded timing is kept, but a message is never sent before the last answer came,
+    so a controller with a depth-1 queue never has a state replaced unread. (The
+    recorded timing is the recorder's receive times, whose jitter can put two states
+    0.1 ms apart.) The answer subscription is remapped like any topic.
+
+Topics are remapped the ROS way: ``--ros-args -r /effort_controller/commands:=/recorded/commands``.
+
+Messages are published as the CDR bytes the bag holds (``Publisher.publish(bytes)``,
+rclpy's raw publish): nothing is deserialised or converted. QoS and timing:
+:mod:`rbfntsm_controller.bags.playback`. Timing is on the steady clock: message i
+goes out ``(t_i - t_0) / rate`` after the start, each at most a millisecond or so
+late (the spin slice); a late message never makes the next one early.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import Iterator
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.duration import Duration
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from rosgraph_msgs.msg import Clock
+
+from ..bags import RawBagMessage, bag_connections, bag_info, read_bag_raw
+from ..bags.playback import CLOCK_TOPIC, PLAYBACK_DEPTH, due_ns, playback_topics
+from ..conversions import ns_to_stamp_fields
+from ..errors import BagError, RbfntsmError
+from .message_types import keep_last_qos, message_class
+from .shutdown import StopRequest, spin_until
+
+NODE_NAME = "bag_player"
+SPIN_SLICE_S = 0.05
+"""Longest single wait: the latency of noticing a signal."""
+WAIT_POLL_S = 0.01
+ACK_TIMEOUT_S = 2.0
+
+
+class BagPlayer(Node):
+    """Raises BagError (or rclpy's ParameterException) for bad parameters or a bad bag."""
+
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        strings = Parameter.Type.STRING_ARRAY  # typed: a [] default would be a byte array
+        path = self.declare_parameter("bag", "", ParameterDescriptor(
+            description="bag directory (or .mcap/.db3 file) to play")).value
+        self.rate = self.declare_parameter("rate", 1.0, ParameterDescriptor(
+            description="playback speed factor (2.0: twice as fast)")).value
+        include = self.declare_parameter("topics", strings, ParameterDescriptor(
+            description="topics to play (unset: all)")).value or []
+        exclude = self.declare_parameter("exclude_topics", strings, ParameterDescriptor(
+            description="topics not to play")).value or []
+        publish_clock = self.declare_parameter("clock", False, ParameterDescriptor(
+            description="publish /clock from the bag timestamps (the recorded /clock is "
+                        "then not played)")).value
+        offset = self.declare_parameter("start_offset", 0.0, ParameterDescriptor(
+            description="bag time skipped from the start, s")).value
+        self.wait_for = self.declare_parameter("wait_for_topics", strings, ParameterDescriptor(
+            description="start once each of these topics has a subscriber")).value or []
+        self.wait_timeout = self.declare_parameter("wait_timeout", 30.0, ParameterDescriptor(
+            description="s to wait for wait_for_topics (0: forever)")).value
+        self.exit_when_done = self.declare_parameter("exit_when_done", True, ParameterDescriptor(
+            description="exit after the last message")).value
+        self.lockstep_topic = self.declare_parameter("lockstep_topic", "", ParameterDescriptor(
+            description="after each message on this topic wait for one on answer_topic "
+                        "('': no waiting)")).value
+        answer_topic = self.declare_parameter(
+            "answer_topic", "/effort_controller/commands", ParameterDescriptor(
+                description="lockstep: the topic of the answers")).value
+        self.answer_timeout_ns = round(self.declare_parameter(
+            "answer_timeout", 1.0, ParameterDescriptor(
+                description="lockstep: longest wait for an answer, s")).value * 1e9)
+        if not path:
+            raise BagError("parameter 'bag' is required")
+        if not self.rate > 0 or not offset >= 0:
+            raise BagError(f"rate must be > 0 and start_offset >= 0, got {self.rate}, {offset}")
+        connections = bag_connections(path)
+        plan = playback_topics(connections, include, exclude, publish_clock)
+        missing = sorted((set(self.wait_for) | ({self.lockstep_topic} - {""}))
+                         - {topic.topic for topic in plan})
+        if missing:
+            raise BagError(f"wait_for_topics / lockstep_topic {missing} are not played")
+        self._awaiting_since: int | None = None  # lockstep: when the unanswered message went
+        if self.lockstep_topic:
+            answer_type = next((c.msgtype for c in connections if c.topic == answer_topic),
+                               "std_msgs/msg/Float64MultiArray")
+            self.create_subscription(message_class(answer_type), answer_topic, self._on_answer,
+                                     QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE),
+                                     raw=True)
+        self._by_topic = {topic.topic: self.create_publisher(
+            message_class(topic.msgtype), topic.topic,
+            keep_last_qos(topic.depth, topic.reliable, topic.transient_local)) for topic in plan}
+        self._clock = (self.create_publisher(Clock, CLOCK_TOPIC, QoSProfile(depth=PLAYBACK_DEPTH))
+                       if publish_clock else None)
+        first_ns = bag_info(path).start_ns + round(offset * 1e9)
+        self._messages: Iterator[RawBagMessage] = (
+            m for m in read_bag_raw(path, list(self._by_topic)) if m.timestamp_ns >= first_ns)
+        self._next: RawBagMessage | None = next(self._messages, None)
+        self._first_ns = self._next.timestamp_ns if self._next is not None else 0
+        self._started_ns: int | None = None
+        self._created_ns = time.monotonic_ns()
+        self.published = 0
+        self.unanswered = 0
+        """Lockstep: messages on lockstep_topic that got no answer within answer_timeout."""
+        self.get_logger().info(
+            f"{path}: playing {', '.join(p.topic_name for p in self._by_topic.values())}"
+            f" at rate {self.rate:g}" + (", /clock from the bag time" if publish_clock else "")
+            + (f"; waiting for subscribers on {self.wait_for}" if self.wait_for else ""))
+
+    @property
+    def done(self) -> bool:
+        return self._next is None
+
+    def ready(self) -> bool:
+        """Every ``wait_for_topics`` topic has a subscriber; raises BagError on timeout."""
+        waiting = [topic for topic in self.wait_for
+                   if self._by_topic[topic].get_subscription_count() == 0]
+        if waiting and self.wait_timeout > 0 and \
+                time.monotonic_ns() - self._created_ns > self.wait_timeout * 1e9:
+            raise BagError(f"no subscriber on {waiting} within {self.wait_timeout:g} s")
+        return not waiting
+
+    def _on_answer(self, _data: bytes) -> None:
+        self._answer_arrived()
+
+    def _answer_arrived(self) -> None:
+        """Lockstep: go on; the schedule shifts by the time the answer was late."""
+        if self._awaiting_since is None:
+            return
+        now = time.monotonic_ns()
+        if self._next is not None:
+            late = now - (self._started_ns + due_ns(self._next.timestamp_ns, self._first_ns,
+                                                    self.rate))
+            self._started_ns += max(0, late)
+        self._awaiting_since = None
+
+    def publish_due(self) -> float | None:
+        """Publish every message that is due; seconds until the next one (None: done)."""
+        now = time.monotonic_ns()
+        if self._started_ns is None:
+            self._started_ns = now
+        while self._next is not None:
+            if self._awaiting_since is not None:
+                if now - self._awaiting_since < self.answer_timeout_ns:
+                    return SPIN_SLICE_S  # the answer callback ends the wait
+                self.unanswered += 1
+                self._answer_arrived()
+            wait_ns = self._started_ns + due_ns(self._next.timestamp_ns, self._first_ns,
+                                                self.rate) - now
+            if wait_ns > 0:
+                return wait_ns * 1e-9
+            message = self._next
+            if self._clock is not None:
+                clock = Clock()
+                clock.clock.sec, clock.clock.nanosec = ns_to_stamp_fields(message.timestamp_ns)
+                self._clock.publish(clock)
+            self._by_topic[message.topic].publish(message.data)
+            self.published += 1
+            self._next = next(self._messages, None)
+            if message.topic == self.lockstep_topic:
+                self._awaiting_since = time.monotonic_ns()
+                return SPIN_SLICE_S
+        return None
+
+    def wait_for_acks(self) -> list[str]:
+        """Wait for reliable subscribers to acknowledge everything; the topics not acked."""
+        return [publisher.topic_name for publisher in self._by_topic.values()
+                if not publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))]
+
+
+def play(node: BagPlayer, executor: EventsExecutor, stop: StopRequest) -> None:
+    while rclpy.ok() and not stop.requested and not node.ready():
+        executor.spin_once(timeout_sec=WAIT_POLL_S)
+    started = time.monotonic()
+    while rclpy.ok() and not stop.requested:
+        wait = node.publish_due()
+        if wait is None:
+            break
+        executor.spin_once(timeout_sec=min(wait, SPIN_SLICE_S))
+    if node.done:
+        unacked = node.wait_for_acks()
+        node.get_logger().info(
+            f"played {node.published} messages in {time.monotonic() - started:.3f} s"
+            + (f", {node.unanswered} unanswered on {node.lockstep_topic}" if node.lockstep_topic
+               else "")
+            + (f" (not acknowledged by every subscriber of {unacked})" if unacked else ""))
+
+
+def main(args: list[str] | None = None) -> int:
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        node = BagPlayer()
+    except (RbfntsmError, ParameterException) as exc:
+        rclpy.logging.get_logger(NODE_NAME).fatal(f"cannot play: {exc}")
+        rclpy.try_shutdown()
+        return 2
+    executor = EventsExecutor()
+    code = 0
+    try:
+        executor.add_node(node)
+        stop = StopRequest().install()
+        play(node, executor, stop)
+        if not node.exit_when_done and not stop.requested:
+            spin_until(executor, stop)
+        if stop.requested:
+            node.get_logger().info(f"{stop.signal_name}: stopping after {node.published} messages")
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except BagError as exc:
+        node.get_logger().fatal(str(exc))
+        code = 1
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())
