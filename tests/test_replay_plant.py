@@ -7,6 +7,7 @@ states exactly; another plant model parts from them, readably.
 
 from __future__ import annotations
 
+import functools
 import json
 import re
 from pathlib import Path
@@ -24,15 +25,22 @@ from rbfntsm_controller.replay import replay_bag
 PID = GOLDEN_DIR / "paper_2dof_pid"
 
 
+@functools.lru_cache(maxsize=None)
+def controller_replay(bag: Path):
+    return replay_bag(bag)
+
+
 @pytest.mark.parametrize("applied", list(Applied), ids=lambda a: a.value)
 @pytest.mark.parametrize("bag", GOLDEN_BAGS, ids=lambda path: path.name)
 def test_golden_efforts_reproduce_the_recorded_states_exactly(bag, applied):
     settings, source = stored_plant_settings(bag)
     assert source == "custom data plant_params" and settings["lockstep"]
-    result = replay_plant(replay_bag(bag), settings, applied=applied)
+    replay = controller_replay(bag)
+    result = replay_plant(replay, settings, applied=applied)
+    # exactly: the same simulator, the same held torques, the same initial state
     np.testing.assert_array_equal(result.deviation.max_abs, 0.0)
     np.testing.assert_array_equal(result.simulated, result.recorded)
-    assert result.deviation.count == replay_bag(bag).run.state_count - 1
+    assert result.deviation.count == replay.run.state_count - 1
     if applied is Applied.COMMANDS:
         assert result.late_answers == 0  # lockstep: every answer before the next step
 

@@ -84,7 +84,8 @@ def label(result: PlantReplay, origin_ns: int, row: int) -> str:
 
 def document(result: PlantReplay, origin_ns: int, bag: Path) -> dict[str, Any]:
     deviation, parting = result.deviation, result.deviation.first_parting
-    return {"bag": str(bag), "joints": list(result.joints), "settings_source": result.settings_source,
+    return {"bag": str(bag), "joints": list(result.joints),
+            "settings_source": result.settings_source,
             "applied": result.applied.value, "states": deviation.count,
             "skipped_states": result.skipped_states, "late_answers": result.late_answers,
             "tolerance": deviation.tolerance, "max_abs": deviation.max_abs.tolist(),
@@ -111,7 +112,8 @@ def report_lines(result: PlantReplay, origin_ns: int, bag: Path) -> list[str]:
         lines.append(f"  within tolerance ({deviation.tolerance:g} rad): the plant model "
                      "reproduces the recorded joint states")
         return lines
-    lines.append(f"  PARTED at state {parting.index + 1}, {label(result, origin_ns, parting.index)}, "
+    lines.append(f"  PARTED at state {parting.index + 1}, "
+                 f"{label(result, origin_ns, parting.index)}, "
                  f"joint {parting.joint}: recorded {parting.recorded!r} rad, simulated "
                  f"{parting.computed!r} rad (deviation {parting.deviation:.3g})")
     lines += parting_table(result.recorded, result.simulated, result.joints, parting,

@@ -44,7 +44,8 @@ from ..bags.recording import KEY_CONTROLLER_PARAMS, KEY_TIMESTAMP_SOURCE, KEY_US
 from ..controller_state import FIELDS
 from ..conversions import stamp_to_ns
 from ..errors import BagError, ParameterError
-from ..params import DEFAULT_NODE_NAME, PARAMETERS_TOPIC, ControllerParams, controller_params_from_yaml
+from ..params import (DEFAULT_NODE_NAME, PARAMETERS_TOPIC, ControllerParams,
+                      controller_params_from_yaml)
 from ..trajectory_status import (STATUS_TOPIC, TRAJECTORY_TOPIC, TrajectoryStatus, message_fields,
                                  trajectory_message)
 
@@ -156,8 +157,9 @@ def load_recorded_run(path: str | os.PathLike[str], *, params: ControllerParams 
             # the first is the start-up set (already in params); each later one a retune;
             # given parameters are the user's: no retunes on top of them
             if not given and parameter_count > 0:
-                inputs.append(RecordedInput(InputKind.RETUNE, timestamp, controller_params_from_yaml(
-                    msg.data, f"{path}: {topics.parameters} message {parameter_count}")))
+                retuned = controller_params_from_yaml(
+                    msg.data, f"{path}: {topics.parameters} message {parameter_count}")
+                inputs.append(RecordedInput(InputKind.RETUNE, timestamp, retuned))
             parameter_count += 1
     notes = _stand_in_trajectories(inputs, statuses, used_statuses, topics)
     if not any(item.kind is InputKind.STATE for item in inputs):
@@ -210,8 +212,8 @@ def _stored_params(path: Path, messages: list[str], custom: dict[str, str],
     text = custom.get(KEY_CONTROLLER_PARAMS)
     if text:
         try:
-            return (controller_params_from_yaml(text, f"{path}: custom data {KEY_CONTROLLER_PARAMS}"),
-                    f"custom data {KEY_CONTROLLER_PARAMS}")
+            source = f"custom data {KEY_CONTROLLER_PARAMS}"
+            return controller_params_from_yaml(text, f"{path}: {source}"), source
         except ParameterError as exc:
             raise ParameterError(f"{exc}; give the controller's parameters with --config") from None
     raise BagError(f"bag {path} stores no controller parameters (no {topics.parameters} "
