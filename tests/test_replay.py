@@ -37,22 +37,32 @@ def test_golden_bag_replays_to_zero_deviation(bag):
     np.testing.assert_array_equal(replay.deviation.max_abs, 0.0)
     np.testing.assert_array_equal(replay.efforts, replay.recorded)
     run = replay.run
-    assert run.params.law == bag_custom_data(bag)["law"] and bag.name.endswith(run.params.law)
+    custom = bag_custom_data(bag)
+    assert run.params.law == custom["law"] and run.params.law in bag.name
     assert run.params_source == "topic /rbfntsm_controller/parameters"
-    assert replay.paired == run.state_count == len(run.commands) - replay.trailing_zeros > 100
+    assert replay.paired == len(run.commands) - replay.trailing_zeros > 100
     assert replay.trailing_zeros >= 1  # the zero the controller sends when it stops
-    assert not replay.skipped and replay.not_seen_live == 0 and not run.notes
+    assert not replay.skipped and not run.notes
+    if custom["mode"] == "lockstep":
+        assert replay.paired == run.state_count and replay.not_seen_live == 0
+    else:
+        # the plant ran before the controller saw its first state and after it stopped
+        # (and the depth-1 queue may have dropped some): those states are not fed
+        assert replay.paired + replay.not_seen_live == run.state_count
+        assert replay.not_seen_live > 0
 
 
 def test_golden_bags_cover_every_ros_law_and_the_ur5_and_are_small():
     names = {bag.name for bag in GOLDEN_BAGS}
     # ctc needs the robot model, which the controller node does not have: no ROS run
     assert names == {f"paper_2dof_{law}" for law in LAW_NAMES if law != "ctc"} | {
-        "ur5_rbfntsmstw"}
+        "ur5_rbfntsmstw", "paper_2dof_rbfntsmstw_wallclock"}
     for bag in GOLDEN_BAGS:
         info = bag_info(bag)
         assert sum(f.stat().st_size for f in bag.iterdir()) < MB
-        assert info.storage == "mcap" and info.custom_data["mode"] == "lockstep"
+        assert info.storage == "mcap"
+        assert info.custom_data["mode"] == ("wallclock" if "wallclock" in bag.name
+                                            else "lockstep")
         assert "golden" in info.custom_data and "plant_params" in info.custom_data
 
 
@@ -161,9 +171,11 @@ def test_cli_bad_input_is_exit_2_with_a_clear_message(capsys, tmp_path, case, re
 
 # -- pairing: what live runs do that a lockstep run does not -----------------------------
 
-def rewrite(source: Path, target: Path, insert=(), drop: tuple[str, ...] = ()) -> Path:
+def rewrite(source: Path, target: Path, insert=(), drop: tuple[str, ...] = (),
+            delay_from: int | None = None, delay: int = 0) -> Path:
     """``source`` copied raw into ``target`` without the topics ``drop``, plus ``insert``:
-    (topic, stamp, rosbags message)."""
+    (topic, stamp, rosbags message); messages stamped from ``delay_from`` on are
+    stamped ``delay`` ns later."""
     extra = sorted(insert, key=lambda item: item[1])
     typestore = jazzy_typestore()
     keep = [topic for topic in bag_connections(source) if topic.topic not in drop]
@@ -174,7 +186,9 @@ def rewrite(source: Path, target: Path, insert=(), drop: tuple[str, ...] = ()) -
             while extra and extra[0][1] <= message.timestamp_ns:
                 topic, stamp, msg = extra.pop(0)
                 bag.write_raw(topic, stamp, typestore.serialize_cdr(msg, bag.topics[topic]))
-            bag.write_raw(message.topic, message.timestamp_ns, message.data)
+            late = delay_from is not None and message.timestamp_ns >= delay_from
+            bag.write_raw(message.topic, message.timestamp_ns + (delay if late else 0),
+                          message.data)
     return target
 
 
@@ -222,3 +236,18 @@ def test_without_controller_state_an_unseen_state_parts_them_where_it_was(tmp_pa
     replay = replay_controller(load_recorded_run(bag))
     assert replay.run.answered_stamps is None and replay.not_seen_live == 0
     assert replay.deviation.first_parting.index == 121
+
+
+def test_a_gap_longer_than_the_state_timeout_replays_the_timeout(tmp_path):
+    """Bag timestamps on the wall clock (rbfntsm-run records system time): a 0.6 s gap
+    before state 100 is a state timeout (0.5 s) for the replayed controller: zero
+    effort, reset. The recording had none, so they part there, at the timeout."""
+    _, at, _ = recorded_states(NTSMC)[100]
+    bag = rewrite(NTSMC, tmp_path / "bag", delay_from=at, delay=600_000_000)
+    replay = replay_controller(load_recorded_run(bag))
+    assert replay.run.wall_clock_timestamps
+    assert [c.kind for c in replay.computed].count("timeout") == 1
+    assert replay.computed[100].kind == "timeout" and not replay.computed[100].effort.any()
+    assert replay.deviation.first_parting.index == 100
+    lines = "\n".join(replay_tool.report_lines(replay))
+    assert "1 timeout zeros" in lines and re.search(r"->\s+100\s+t = 1\.000 s .* timeout", lines)

@@ -1,8 +1,9 @@
 """rbfntsm-replay-plant: a run's recorded efforts, open loop, into the simulated arm.
 
-The golden bags were recorded in lockstep without noise, so the same simulator with
-the same held torques from the same recorded initial state gives the recorded joint
-states exactly; another plant model parts from them, readably.
+The golden bags were recorded without noise, so the same simulator with the same held
+torques over the same intervals (lockstep: one period; wall clock: the time between
+stamps, as the plant stepped) from the same recorded initial state gives the recorded
+joint states exactly; another plant model parts from them, readably.
 """
 
 from __future__ import annotations
@@ -34,7 +35,8 @@ def controller_replay(bag: Path):
 @pytest.mark.parametrize("bag", GOLDEN_BAGS, ids=lambda path: path.name)
 def test_golden_efforts_reproduce_the_recorded_states_exactly(bag, applied):
     settings, source = stored_plant_settings(bag)
-    assert source == "custom data plant_params" and settings["lockstep"]
+    assert source == "custom data plant_params"
+    assert settings["lockstep"] is ("wallclock" not in bag.name)
     replay = controller_replay(bag)
     result = replay_plant(replay, settings, applied=applied)
     # exactly: the same simulator, the same held torques, the same initial state
@@ -42,7 +44,9 @@ def test_golden_efforts_reproduce_the_recorded_states_exactly(bag, applied):
     np.testing.assert_array_equal(result.simulated, result.recorded)
     assert result.deviation.count == replay.run.state_count - 1
     if applied is Applied.COMMANDS:
-        assert result.late_answers == 0  # lockstep: every answer before the next step
+        # lockstep: every answer comes before the next step; wall clock: the plant steps
+        # by the time between stamps, and here every answer came before its next tick
+        assert result.late_answers == 0
 
 
 def run_tool(capsys, *argv) -> tuple[int, str, str]:

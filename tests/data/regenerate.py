@@ -1,15 +1,17 @@
-"""Regenerate the golden bags under tests/data/golden/ with ``rbfntsm-run`` in lockstep mode.
+"""Regenerate the golden bags under tests/data/golden/ with ``rbfntsm-run`` (lockstep mode).
 
     source scripts/env.sh
     python tests/data/regenerate.py            # all of them
     python tests/data/regenerate.py --only paper_2dof_ntsmc ur5_rbfntsmstw
 
-For each golden run (:data:`GOLDEN`): ``rbfntsm-run --mode lockstep`` of the config
-and law for a short duration, into a temporary directory; the bag it recorded is
+For each golden run (:data:`GOLDEN`): ``rbfntsm-run --mode lockstep`` (one run in
+wall-clock mode) of the config and law for a short duration, into a temporary directory; the bag it recorded is
 then copied into ``tests/data/golden/<name>/`` with zstd compression (mcap chunks):
 the same topics, types, offered QoS, custom data, timestamps and CDR bytes, only
-stored smaller. Each new bag must replay to zero deviation (``rbfntsm-replay``'s
-code) before it replaces the old one. See tests/data/README.md for when to run this.
+stored smaller. Each new bag must replay to zero deviation, through the controller
+(``rbfntsm-replay``) and open loop into the plant (``rbfntsm-replay-plant``), before
+it replaces the old one; a wall-clock run that does not (an answer later than the
+plant's tick) is recorded again. See tests/data/README.md for when to run this.
 """
 
 from __future__ import annotations
@@ -22,12 +24,15 @@ import tempfile
 from pathlib import Path
 from typing import NamedTuple
 
+from arm_sim.replay_plant import replay_plant, stored_plant_settings
 from arm_sim.tools.processes import resolve_executable
 from rbfntsm_controller.bags import BagRecorder, bag_connections, bag_custom_data, read_bag_raw
 from rbfntsm_controller.replay import load_recorded_run, replay_controller
 
 REPO = Path(__file__).resolve().parents[2]
 GOLDEN_DIR = Path(__file__).resolve().parent / "golden"
+ATTEMPTS = 3
+"""Recordings of a wall-clock run tried before giving up."""
 
 
 class GoldenRun(NamedTuple):
@@ -37,6 +42,7 @@ class GoldenRun(NamedTuple):
     law: str
     duration: float
     """s of the run."""
+    mode: str = "lockstep"
 
 
 GOLDEN = (
@@ -46,6 +52,10 @@ GOLDEN = (
     GoldenRun("paper_2dof_tdc", "config/paper_2dof_stable.yaml", "tdc", 2.0),
     GoldenRun("paper_2dof_pid", "config/paper_2dof_stable.yaml", "pid", 2.0),
     GoldenRun("ur5_rbfntsmstw", "config/ur5.yaml", "rbfntsmstw", 0.5),
+    # A wall-clock run replays exactly too: its bag says which states the controller
+    # answered (controller state) and when it received the trajectory (status).
+    GoldenRun("paper_2dof_rbfntsmstw_wallclock", "config/paper_2dof_stable.yaml", "rbfntsmstw",
+              2.0, "wallclock"),
 )
 """ctc is left out: computed torque needs the robot model, which the controller node
 does not have (it runs offline only), so there is no ROS run of it to record."""
@@ -56,7 +66,7 @@ def record(run: GoldenRun, scratch: Path) -> Path:
     out = scratch / run.name
     command = [sys.executable, str(resolve_executable("arm_sim", "rbfntsm-run")),
                "--config", run.config, "--law", run.law, "--duration", repr(run.duration),
-               "--mode", "lockstep", "--out", str(out)]
+               "--mode", run.mode, "--out", str(out)]
     print(f"[regenerate] {run.name}: {' '.join(command[1:])}", flush=True)
     subprocess.run(command, cwd=REPO, check=True, stdout=subprocess.DEVNULL)
     return out / run.law / "bag"
@@ -72,10 +82,17 @@ def copy_compressed(source: Path, target: Path, note: str) -> None:
             bag.write_raw(message.topic, message.timestamp_ns, message.data)
 
 
-def check(bag: Path) -> None:
+def replays_exactly(bag: Path) -> str:
+    """'' if the bag replays exactly through the controller and open loop into the
+    plant, else what does not."""
     replay = replay_controller(load_recorded_run(bag))
-    if not replay.deviation.within_tolerance or replay.paired == 0:
-        raise SystemExit(f"[regenerate] {bag} does not replay exactly: {replay.deviation}")
+    if not replay.deviation.within_tolerance or replay.paired == 0 or replay.unpaired:
+        return f"the controller replay parts: {replay.deviation}"
+    plant = replay_plant(replay, stored_plant_settings(bag)[0])
+    if not plant.deviation.within_tolerance:
+        return (f"the open-loop replay parts ({plant.late_answers} late answers): "
+                f"{plant.deviation}")
+    return ""
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -86,11 +103,19 @@ def main(argv: list[str] | None = None) -> int:
     runs = [run for run in GOLDEN if not args.only or run.name in args.only]
     with tempfile.TemporaryDirectory(prefix="rbfntsm-golden-") as scratch:
         for run in runs:
-            recorded = record(run, Path(scratch))
-            staged = Path(scratch) / "golden" / run.name  # the .mcap is named after it
-            copy_compressed(recorded, staged, f"tests/data/regenerate.py: {run.config}, "
-                            f"{run.law}, {run.duration:g} s, lockstep")
-            check(staged)
+            for attempt in range(1, ATTEMPTS + 1):
+                recorded = record(run, Path(scratch) / f"attempt{attempt}")
+                staged = Path(scratch) / f"attempt{attempt}" / "golden" / run.name
+                copy_compressed(recorded, staged, f"tests/data/regenerate.py: {run.config}, "
+                                f"{run.law}, {run.duration:g} s, {run.mode}")
+                problem = replays_exactly(staged)
+                if not problem:
+                    break
+                # a lockstep run must replay exactly; a wall-clock one only when every
+                # answer beat the plant's next tick, which a busy machine may not give
+                print(f"[regenerate] {run.name}: {problem}", flush=True)
+                if run.mode == "lockstep" or attempt == ATTEMPTS:
+                    raise SystemExit(f"[regenerate] {run.name}: not regenerated")
             target = GOLDEN_DIR / run.name
             if target.exists():
                 shutil.rmtree(target)

@@ -9,13 +9,15 @@ deviation, and the first state beyond a tolerance). It tells whether the plant m
 Which command is held over the interval from state k to state k + 1
     ``commands`` (default): the recorded command that answers state k, found with
     ``rbfntsm-replay``'s pairing (:mod:`rbfntsm_controller.replay.controller`; the
-    controller is replayed for that, its deviation does not matter here); a state
-    without an answer (skipped, never seen by the live controller) keeps the
-    previous command, as the plant holds the last command it received. A zero sent on
-    a state timeout falls between states and is not placed. That is what the plant
-    applies when each answer arrives before its next step: always in lockstep; in a
-    wall-clock run an answer later than the plant's tick is applied one interval late
-    (counted as ``late_answers`` where the joint states carry the applied effort).
+    controller is replayed for that, its deviation does not matter here). A recorded
+    command that answers no state (a state timeout's zero, the stop's zero) is held
+    from the interval in which the recorder received it (by bag timestamp); of two for
+    one interval the later one wins. Otherwise a state without an answer (skipped,
+    never seen by the live controller) keeps the previous command, as the plant holds
+    the last command it received. That is what the plant applies when each answer
+    arrives before its next step: always in lockstep; in a wall-clock run an answer
+    later than the plant's tick is applied one interval late (counted as
+    ``late_answers`` where the joint states carry the applied effort).
     ``joint-state-effort``: the ``effort`` of state k + 1, which the simulated plant
     fills with the torque it applied over the interval (a real arm reports measured
     torque there instead).
@@ -97,9 +99,6 @@ def replay_plant(replay: ControllerReplay, settings: Mapping[str, Any], *,
     command_joints = tuple(settings["joints"]) or arm.joint_names
     command_index = np.array([arm.joint_names.index(joint) for joint in command_joints])
     reader = JointStateReader(arm.joint_names)
-    answers = {command.input_index: replay.recorded[k]
-               for k, command in enumerate(replay.computed[:replay.paired])
-               if command.kind != "timeout"}
     states, skipped = [], 0
     for index, item in enumerate(replay.run.inputs):
         if item.kind is not InputKind.STATE:
@@ -116,15 +115,17 @@ def replay_plant(replay: ControllerReplay, settings: Mapping[str, Any], *,
     if len(states) < 2:
         raise BagError(f"bag {replay.run.path}: {len(states)} usable joint state(s) for "
                        f"{list(arm.joint_names)}: nothing to simulate")
+    changes = _command_changes(replay, [state[0] for state in states])
     simulator.reset(states[0][2], states[0][3])
     held = np.zeros(arm.n_joints)
     late = 0 if applied is Applied.COMMANDS else None
     simulated = []
-    for (index, stamp_ns, *_), (_, next_ns, _, _, next_effort) in zip(states, states[1:]):
+    for k, ((_, stamp_ns, *_), (_, next_ns, _, _, next_effort)) in enumerate(
+            zip(states, states[1:])):
         if applied is Applied.COMMANDS:
-            if index in answers:
+            if k in changes:
                 held = np.zeros(arm.n_joints)
-                held[command_index] = answers[index]
+                held[command_index] = changes[k]
             if np.isfinite(next_effort).all() and not np.array_equal(
                     next_effort, simulator.clamp(held)):
                 late += 1
@@ -140,6 +141,26 @@ def replay_plant(replay: ControllerReplay, settings: Mapping[str, Any], *,
                        recorded, simulated_array,
                        compare(recorded, simulated_array, arm.joint_names, tolerance), applied,
                        settings_source, late, skipped)
+
+
+def _command_changes(replay: ControllerReplay, state_inputs: list[int]) -> dict[int, np.ndarray]:
+    """{k: the recorded command held from kept state k on} (see the module doc).
+
+    ``state_inputs`` are the input indices of the kept states, in order.
+    """
+    position = {input_index: k for k, input_index in enumerate(state_inputs)}
+    received = [replay.run.inputs[i].timestamp_ns for i in state_inputs]
+    changes: dict[int, np.ndarray] = {}
+    for k, command in enumerate(replay.run.commands):
+        answered = replay.computed[k] if k < replay.paired else None
+        if answered is not None and answered.kind != "timeout" and \
+                answered.input_index in position:
+            interval = position[answered.input_index]
+        else:  # held from the interval in which it was received
+            interval = int(np.searchsorted(received, command.timestamp_ns)) - 1
+        if interval >= 0:
+            changes[interval] = command.effort
+    return changes
 
 
 def _effort(msg: Any, joints: tuple[str, ...]) -> np.ndarray:

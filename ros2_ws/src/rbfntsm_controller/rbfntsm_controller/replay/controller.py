@@ -22,7 +22,7 @@ Pairing the computed commands with the recorded ones
       not fed, unless the session would fault on it (a fault publishes no controller
       state);
     - when the bag's timestamps are on the wall clock, a gap longer than
-      ``state_timeout`` between the last answered state and the next state replays
+      ``state_timeout`` between the last answered state and the next state fed replays
       the timeout (zero effort, reset), as the node's 20 ms steady timer would have
       (a gap within 20 ms past the timeout is ambiguous);
     - recorded commands after the last computed one that are all zero are the stop's
@@ -99,16 +99,20 @@ def replay_controller(run: RecordedRun, *, tolerance: float = 0.0,
             session.retune(item.message.values)
             continue
         stamp_ns = state_stamp_ns(item.message)
-        if run.wall_clock_timestamps and session.check_state_timeout(item.timestamp_ns) is not None:
-            computed.append(ComputedCommand("timeout", index, stamp_ns, session.zero_effort.copy()))
         candidate = session
         if run.answered_stamps is not None and not answered_live(run.answered_stamps, stamp_ns):
-            candidate = copy.deepcopy(session)
+            candidate = copy.deepcopy(session)  # a probe: did the live controller see it?
+        timed_out = (run.wall_clock_timestamps
+                     and candidate.check_state_timeout(item.timestamp_ns) is not None)
         result = candidate.on_joint_state(item.message, item.timestamp_ns)
         if result.kind is StepKind.COMMAND and candidate is not session:
-            not_seen += 1  # it would have been answered: the live controller never saw it
+            # it would have been answered: the live controller never saw it (nor, then,
+            # the gap before it: a stopped controller times nothing out)
+            not_seen += 1
             continue
         session = candidate
+        if timed_out:
+            computed.append(ComputedCommand("timeout", index, stamp_ns, session.zero_effort.copy()))
         if result.kind is StepKind.SKIPPED:
             skipped[result.reason] = skipped.get(result.reason, 0) + 1
             continue
