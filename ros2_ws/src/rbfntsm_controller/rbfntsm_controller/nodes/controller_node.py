@@ -68,6 +68,10 @@ ZERO_ACK_TIMEOUT_S = 1.0
 # (TDE takes the real period from the stamps, so a skipped state is harmless.)
 JOINT_STATE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 RELIABLE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+# A reliable keep-last writer retransmits only what its history still holds: with 10,
+# a recorder lagging 10 steps behind (a busy machine, 500 Hz) silently loses commands
+# and controller states, and a bag that misses commands cannot be replayed. 1 s at 1 kHz.
+OUTPUT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 # Late joiners (`ros2 topic echo`, send_trajectory, a recorder) get the last verdict
 # and the parameters in effect.
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -143,9 +147,9 @@ class ControllerNode(Node):
         self._skip_log = ReasonThrottle(WARN_THROTTLE_S)
 
         self._command_pub = self.create_publisher(
-            Float64MultiArray, params["command_topic"], RELIABLE_QOS)
+            Float64MultiArray, params["command_topic"], OUTPUT_QOS)
         self._state_pub = self.create_publisher(
-            Float64MultiArray, "~/controller_state", RELIABLE_QOS)
+            Float64MultiArray, "~/controller_state", OUTPUT_QOS)
         self._status_pub = self.create_publisher(String, f"~/{STATUS_TOPIC}", LATCHED_QOS)
         self._parameters_pub = self.create_publisher(String, f"~/{PARAMETERS_TOPIC}",
                                                      LATCHED_QOS)
