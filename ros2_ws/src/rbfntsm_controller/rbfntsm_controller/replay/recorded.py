@@ -104,7 +104,7 @@ class RecordedRun(NamedTuple):
     commands: tuple[RecordedCommand, ...]
     answered_stamps: np.ndarray | None
     """Sorted stamps (ns) of the states the live controller answered; None if the bag
-    has no controller state. From float seconds: within about 1 us of the stamp."""
+    has no controller state messages. From float seconds: within about 1 us of the stamp."""
     wall_clock_timestamps: bool
     """Bag timestamps run at the rate of the controller's steady clock (system time),
     so a gap between two states is the gap the controller's state timeout saw."""
@@ -164,8 +164,9 @@ def load_recorded_run(path: str | os.PathLike[str], *, params: ControllerParams 
     notes = _stand_in_trajectories(inputs, statuses, used_statuses, topics)
     if not any(item.kind is InputKind.STATE for item in inputs):
         raise BagError(f"bag {path} has a {topics.joint_states} topic but no messages on it")
-    answered = (_answered_stamps(m for m in messages if m.topic == topics.controller_state)
-                if topics.controller_state in available else None)
+    answered = _answered_stamps(m for m in messages if m.topic == topics.controller_state)
+    if not answered.size:  # not recorded (or none arrived): nothing to tell by
+        answered = None
     return RecordedRun(path, params, params_source, topics, tuple(inputs), tuple(commands),
                        answered, _wall_clock(custom), tuple(notes))
 
