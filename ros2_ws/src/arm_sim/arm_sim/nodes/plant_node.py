@@ -132,7 +132,11 @@ class PlantNode(Node):
         self._answered = False
 
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        self._state_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, reliable)
+        # A deep history: a reliable reader that lags (a recorder at 1 kHz) still gets
+        # every state; readers that want only the newest (the controller) say so.
+        self._state_pub = self.create_publisher(
+            JointState, JOINT_STATES_TOPIC,
+            QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
         self._clock_pub = (self.create_publisher(ClockMsg, CLOCK_TOPIC, QoSProfile(depth=1))
                            if settings["publish_clock"] else None)
         self._command_sub = self.create_subscription(Float64MultiArray, COMMAND_TOPIC,
