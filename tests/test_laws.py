@@ -315,3 +315,16 @@ def test_the_laws_surface_and_equivalent_term_are_the_documented_ones():
     np.testing.assert_allclose(out.record.sliding_variable, sliding, rtol=1e-14)
     expected = 2.0 * (equivalent_term(dq_d - dq, lambda_, GAMMA) + 3.0 * np.sign(sliding))
     np.testing.assert_allclose(out.torque, expected, rtol=1e-14)
+
+
+@pytest.mark.parametrize("values, finite", [
+    ([1.0, -2.0], True),
+    ([1e308, 1e308], True),      # the fast sum overflows; the exact check decides
+    ([np.inf, 0.0], False),
+    ([np.inf, -np.inf], False),  # a sum would be NaN, not inf
+    ([np.nan, 1.0], False),
+])
+def test_all_finite_agrees_with_numpy(values, finite):
+    from rbfntsm_controller.laws.base import all_finite
+    assert all_finite(np.array(values), np.zeros(2)) is finite
+    assert bool(np.isfinite(values).all()) is finite

@@ -74,7 +74,7 @@ class RbfBank:
         self.size1, self.size2 = max(nodes1), max(nodes2)
         width = self.size1 + self.size2
         self.centres = np.full((n, width, 2), _UNUSED_CENTRE)
-        self.inverse_two_sigma_squared = np.empty((n, width))
+        self.minus_inverse_two_sigma_squared = np.empty((n, width))
         self.used = np.zeros((n, width), dtype=bool)
         for joint in range(n):
             self.centres[joint, :nodes1[joint]] = network_centres(nodes1[joint], *centre_range, layout)
@@ -82,8 +82,8 @@ class RbfBank:
                 nodes2[joint], *centre_range, layout)
             self.used[joint, :nodes1[joint]] = True
             self.used[joint, self.size1:self.size1 + nodes2[joint]] = True
-        self.inverse_two_sigma_squared[:, :self.size1] = (1.0 / (2.0 * sigma1 ** 2))[:, None]
-        self.inverse_two_sigma_squared[:, self.size1:] = (1.0 / (2.0 * sigma2 ** 2))[:, None]
+        self.minus_inverse_two_sigma_squared[:, :self.size1] = (-0.5 / sigma1 ** 2)[:, None]
+        self.minus_inverse_two_sigma_squared[:, self.size1:] = (-0.5 / sigma2 ** 2)[:, None]
         self.network1 = np.zeros(width, dtype=bool)
         self.network1[:self.size1] = True
         self.split = np.array([0, self.size1])
@@ -92,7 +92,7 @@ class RbfBank:
         """Gaussian activations of every node, shape (n, J1 + J2); inputs (n, 2)."""
         offset = inputs[:, None, :] - self.centres
         squared = np.einsum("ijk,ijk->ij", offset, offset)
-        return np.exp(-squared * self.inverse_two_sigma_squared)
+        return np.exp(squared * self.minus_inverse_two_sigma_squared)
 
     def split_norms(self, weights: np.ndarray) -> np.ndarray:
         """Euclidean norm of each network's weights, shape (n, 2)."""
