@@ -106,10 +106,11 @@ def test_diagonal_centres_cover_only_equal_inputs():
     sigma = np.array([0.2])
     diagonal = RbfBank([25], [25], sigma, sigma, (-1.0, 1.0), "diagonal")
     grid = RbfBank([25], [25], sigma, sigma, (-1.0, 1.0), "grid")
-    on, off = np.array([[0.5, 0.5]]), np.array([[0.5, -0.5]])
-    assert diagonal.activations(on).max() > 0.9
-    assert diagonal.activations(off).max() < 5e-3  # the nearest node, (0, 0), is 0.71 away
-    assert grid.activations(off).max() > 0.9
+    on = (np.array([0.5]), np.array([0.5]))
+    off = (np.array([0.5]), np.array([-0.5]))
+    assert diagonal.activations(*on).max() > 0.9
+    assert diagonal.activations(*off).max() < 5e-3  # the nearest node, (0, 0), is 0.71 away
+    assert grid.activations(*off).max() > 0.9
 
 
 def test_networks_of_different_sizes_leave_unused_nodes_silent():

@@ -84,26 +84,30 @@ class RbfBank:
             self.used[joint, self.size1:self.size1 + nodes2[joint]] = True
         self.minus_inverse_two_sigma_squared[:, :self.size1] = (-0.5 / sigma1 ** 2)[:, None]
         self.minus_inverse_two_sigma_squared[:, self.size1:] = (-0.5 / sigma2 ** 2)[:, None]
+        # x and y apart: two (n, J) subtractions beat one (n, J, 2) and a reduction
+        self.centre_x = np.ascontiguousarray(self.centres[..., 0])
+        self.centre_y = np.ascontiguousarray(self.centres[..., 1])
         self.network1 = np.zeros(width, dtype=bool)
         self.network1[:self.size1] = True
         self.split = np.array([0, self.size1])
 
-    def activations(self, inputs: np.ndarray) -> np.ndarray:
-        """Gaussian activations of every node, shape (n, J1 + J2); inputs (n, 2)."""
-        offset = inputs[:, None, :] - self.centres
-        squared = np.einsum("ijk,ijk->ij", offset, offset)
-        return np.exp(squared * self.minus_inverse_two_sigma_squared)
+    def activations(self, first: np.ndarray, second: np.ndarray) -> np.ndarray:
+        """Gaussian activations of every node, shape (n, J1 + J2), for the inputs
+        ``X_i = (first_i, second_i)`` (each of shape (n,))."""
+        dx = first[:, None] - self.centre_x
+        dy = second[:, None] - self.centre_y
+        return np.exp((dx * dx + dy * dy) * self.minus_inverse_two_sigma_squared)
 
     def split_norms(self, weights: np.ndarray) -> np.ndarray:
         """Euclidean norm of each network's weights, shape (n, 2)."""
         return np.sqrt(np.add.reduceat(weights * weights, self.split, axis=1))
 
 
-def input_index(n_joints: int, pairing: InputPairing) -> np.ndarray:
-    """Index array I with ``S[I] = X``: row i is ``(i, i + 1)``, the last row per pairing."""
+def input_partner(n_joints: int, pairing: InputPairing) -> np.ndarray:
+    """Index array P with ``X_i = (S_i, S[P_i])``: ``i + 1``, the last joint per pairing."""
     if pairing not in ("wrap", "self"):
         raise InputError(f"input_pairing must be 'wrap' or 'self', got {pairing!r}")
     partner = np.roll(np.arange(n_joints), -1)
     if pairing == "self":
         partner[-1] = n_joints - 1
-    return np.column_stack((np.arange(n_joints), partner))
+    return partner

@@ -24,7 +24,7 @@ import numpy as np
 
 from ..errors import InputError
 from .base import check_positive_vector
-from .rbf import CentreLayout, InputPairing, RbfBank, input_index, node_counts
+from .rbf import CentreLayout, InputPairing, RbfBank, input_partner, node_counts
 from .sliding import TerminalSlidingLaw
 from .tde import TimeDelayLaw
 
@@ -68,7 +68,7 @@ class Rbfntsmstw(TerminalSlidingLaw):
                             check_positive_vector(sigma1, n, "sigma1"),
                             check_positive_vector(sigma2, n, "sigma2"), (low, high),
                             centre_layout)
-        self._input_index = input_index(n, input_pairing)
+        self._partner = input_partner(n, input_pairing)
         self.input_pairing = input_pairing
         self.leakage = float(leakage)
         self.weight_limit = float(weight_limit)
@@ -90,7 +90,7 @@ class Rbfntsmstw(TerminalSlidingLaw):
         self._pending_weights = self._weights
 
     def _robust_term(self, sliding, error_rate_magnitude, period):
-        shaped = self.bank.activations(sliding[self._input_index])
+        shaped = self.bank.activations(sliding, sliding[self._partner])
         # sqrt|S| multiplies network 1's columns (eq. 15 and eq. 27 alike)
         shaped[:, :self.bank.size1] *= np.sqrt(np.abs(sliding))[:, None]
         switching = np.einsum("ij,ij->i", self._weights, shaped)
