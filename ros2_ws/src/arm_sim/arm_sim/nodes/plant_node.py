@@ -219,6 +219,8 @@ class PlantNode(Node):
         time since the last stamp, so stamps and motion agree as on a real robot and
         the controller's period from the stamps is the true one.
         """
+        if not self._started and self._state_pub.get_subscription_count() < self.wait_for_subscribers:
+            return  # nobody to see it yet (a recording would miss the start)
         stamp_ns = None if self.sim_time_source else self.get_clock().now().nanoseconds
         if self._started:
             self._apply_timeout()

@@ -43,8 +43,8 @@ PLANT_SCHEMA: tuple[ParameterSpec, ...] = (
                   "step only once the command for the last published state has arrived"),
     ParameterSpec("publish_clock", "bool", False, "publish /clock (sim time)"),
     ParameterSpec("wait_for_subscribers", "integer", 1,
-                  "lockstep: publish the first state once /joint_states has this many "
-                  "subscribers (controller, recorder, ...)"),
+                  "start (publish the first state, then run) once /joint_states has this "
+                  "many subscribers (controller, recorder, ...), in both modes"),
     ParameterSpec("lockstep_watchdog", "double", 1.0,
                   "lockstep: republish the current state when no command arrived for this "
                   "long (wall clock), s"),

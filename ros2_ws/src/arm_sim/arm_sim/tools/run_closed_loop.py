@@ -341,7 +341,7 @@ class LawRun:
                         f"start_time:={LOCKSTEP_START_NS * 1e-9!r}", sim)
             return self._wait_lockstep(executor, monitor)
         self._start("plant", "arm_sim", "plant_node", "lockstep:=false", "publish_clock:=false",
-                    "stop_after:=0.0", sim)
+                    "stop_after:=0.0", "wait_for_subscribers:=2", sim)
         self._wait(executor, "joint states reaching the controller", lambda: monitor.steps > 0,
                    STARTUP_TIMEOUT, alive=("controller", "recorder", "plant"))
         self._send_reference(executor, monitor, sim)
@@ -382,10 +382,10 @@ class LawRun:
 
     @staticmethod
     def _recorded_topics() -> list[str]:
-        """The recorder's defaults (the trajectory included: replay needs it; the
-        reference node waits for the controller itself, not just any subscriber) and
-        the trajectory status, which says what was accepted and when it starts."""
-        return list(DEFAULT_TOPICS) + [f"{STATUS_TOPIC}:std_msgs/msg/String"]
+        """The recorder's defaults: joint states, commands, the trajectory and the
+        controller's status for it, controller state, clock, the nodes' parameters
+        (replay needs them all; the reference node waits for the controller itself)."""
+        return list(DEFAULT_TOPICS)
 
     def _reference_joints(self) -> tuple[str, ...]:
         """The paper trajectory's joints default to the controller's, as offline."""
