@@ -47,9 +47,8 @@ def main(argv: list[str] | None = None) -> int:
             run = run_offline(experiment, law=law, duration=args.duration)
             elapsed = time.perf_counter() - started
             simulated = run.times[-1] + experiment.period_ns * 1e-9 if len(run.times) else 0.0
-            print(f"{law}: {simulated:.2f} s simulated in {elapsed:.3f} s"
-                  + (f" -- DIVERGED at {run.diverged_at:.3f} s" if run.diverged_at is not None
-                     else ""), file=sys.stderr)
+            print(f"{law}: {simulated:.2f} s simulated in {elapsed:.3f} s{run.divergence_note}",
+                  file=sys.stderr)
             runs.append(run)
     except (RbfntsmError, OSError) as exc:
         print(f"rbfntsm-experiment: {exc}", file=sys.stderr)

@@ -504,9 +504,7 @@ def main(argv: list[str] | None = None) -> int:
                 continue
             finally:
                 lease.release()
-            log(f"{law}: done in {time.monotonic() - started:.1f} s"
-                + (f" -- DIVERGED at {run.diverged_at:.3f} s" if run.diverged_at is not None
-                   else ""))
+            log(f"{law}: done in {time.monotonic() - started:.1f} s" + run.divergence_note)
             results.append(LawResult(law, run))
     except KeyboardInterrupt:
         log("interrupted: nodes stopped, bags closed")

@@ -25,6 +25,11 @@ class Run(NamedTuple):
     divergence_reason: str = ""
 
     @property
+    def divergence_note(self) -> str:
+        """`` -- DIVERGED at t s`` for progress lines, or empty."""
+        return "" if self.diverged_at is None else f" -- DIVERGED at {self.diverged_at:.3f} s"
+
+    @property
     def error(self) -> np.ndarray:
         return self.reference - self.position
 

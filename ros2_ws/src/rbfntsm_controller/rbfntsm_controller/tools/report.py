@@ -49,9 +49,8 @@ def main(argv: list[str] | None = None) -> int:
         for path in args.bags:
             run = run_from_bag(path)
             span = f"{run.times[0]:.2f}..{run.times[-1]:.2f} s" if len(run.times) else "empty"
-            print(f"{path}: {run.law}, {len(run.times)} steps, {span}"
-                  + (f" -- DIVERGED at {run.diverged_at:.3f} s" if run.diverged_at is not None
-                     else ""), file=sys.stderr)
+            print(f"{path}: {run.law}, {len(run.times)} steps, {span}{run.divergence_note}",
+                  file=sys.stderr)
             runs.append(run)
     except (RbfntsmError, OSError) as exc:
         print(f"rbfntsm-report: {exc}", file=sys.stderr)
