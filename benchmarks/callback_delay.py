@@ -62,11 +62,16 @@ def flood(kind: str) -> None:
                           "/rbfntsm_controller/follow_joint_trajectory")
     print("flooding", flush=True)
     while rclpy.ok():
-        if kind == "goals":
-            client.send_goal_async(FollowJointTrajectory.Goal(trajectory=msg))
-        else:
-            publisher.publish(msg)
-        rclpy.spin_once(node, timeout_sec=1.0 / FLOOD_RATE_HZ)
+        try:
+            if kind == "goals":
+                client.send_goal_async(FollowJointTrajectory.Goal(trajectory=msg))
+            else:
+                publisher.publish(msg)
+            rclpy.spin_once(node, timeout_sec=1.0 / FLOOD_RATE_HZ)
+        except Exception:
+            if rclpy.ok():
+                raise
+            return  # terminated (rclpy's SIGTERM handler shut the context down)
 
 
 def answered_once(executor, publisher, state, answered) -> bool:

@@ -7,6 +7,7 @@ subscription) and rosbags messages (from a bag) alike: both have
 
 from __future__ import annotations
 
+import array
 from collections import Counter
 from collections.abc import Sequence
 from typing import Any
@@ -14,7 +15,8 @@ from typing import Any
 import numpy as np
 
 from .errors import InputError
-from .trajectory import JointTrajectory, TrajectoryPoint
+from .trajectory import JointTrajectory, PointTable, TrajectoryPoint
+from .trajectory_cdr import ReceivedTrajectory
 
 
 def stamp_to_ns(stamp: Any) -> int:
@@ -66,12 +68,39 @@ class JointStateReader:
         return stamp_to_ns(msg.header.stamp), position, velocity
 
 
+POINT_FIELDS = ("positions", "velocities", "accelerations", "effort")
+
+
+def _stacked(rows: list[Any]) -> np.ndarray:
+    """Equal-length rows (rclpy's array.array, rosbags' arrays, lists) as (N, n) floats."""
+    try:  # float64 buffers: their bytes joined, 25x np.array on 1000 rows
+        kinds = ({row.typecode for row in rows} if isinstance(rows[0], array.array)
+                 else {row.dtype.char for row in rows})
+        if kinds == {"d"}:
+            joined = np.frombuffer(b"".join(rows), dtype=np.float64)
+            return joined.reshape(len(rows), -1).copy()
+    except (AttributeError, BufferError, TypeError):
+        pass
+    return np.array(rows, dtype=float).reshape(len(rows), -1)
+
+
 def trajectory_from_msg(msg: Any) -> JointTrajectory:
-    """``trajectory_msgs/JointTrajectory`` -> :class:`JointTrajectory` (not yet checked)."""
+    """``trajectory_msgs/JointTrajectory`` (or a :class:`~.trajectory_cdr.ReceivedTrajectory`)
+    -> :class:`JointTrajectory` (not yet checked). Points that all carry the same numbers
+    of values become a :class:`~.trajectory.PointTable`.
+    """
+    if isinstance(msg, ReceivedTrajectory):
+        return JointTrajectory(msg.joint_names, msg.points, msg.start_ns)
+    names, stamp_ns = tuple(msg.joint_names), stamp_to_ns(msg.header.stamp)
+    columns = [[getattr(point, field) for point in msg.points] for field in POINT_FIELDS]
+    if columns[0] and len({tuple(map(len, values)) for values in zip(*columns, strict=True)}) == 1:
+        times = [stamp_to_ns(point.time_from_start) * 1e-9 for point in msg.points]
+        arrays = [_stacked(column) for column in columns]
+        return JointTrajectory(names, PointTable(np.array(times), *arrays), stamp_ns)
     points = tuple(
         TrajectoryPoint(stamp_to_ns(point.time_from_start) * 1e-9,
                         np.asarray(point.positions, dtype=float),
                         *(np.asarray(values, dtype=float) if len(values) else None
                           for values in (point.velocities, point.accelerations, point.effort)))
         for point in msg.points)
-    return JointTrajectory(tuple(msg.joint_names), points, stamp_to_ns(msg.header.stamp))
+    return JointTrajectory(names, points, stamp_ns)

@@ -12,7 +12,6 @@ joined from the current state (JTC's behaviour), and the last point is held.
 from __future__ import annotations
 
 import bisect
-import itertools
 import math
 from collections.abc import Sequence
 from typing import NamedTuple
@@ -20,16 +19,20 @@ from typing import NamedTuple
 import numpy as np
 
 from .errors import TrajectoryError
+from .trajectory_points import (
+    PointTable,
+    Segment,
+    SegmentTable,
+    TrajectoryPoint,
+    derivative_coefficients,
+    segment_coefficients,
+    segment_table,
+)
 
-
-class TrajectoryPoint(NamedTuple):
-    """One waypoint: ``time`` s after the start, rad, rad/s, rad/s^2, N m (None: absent)."""
-
-    time: float
-    positions: np.ndarray
-    velocities: np.ndarray | None = None
-    accelerations: np.ndarray | None = None
-    effort: np.ndarray | None = None
+__all__ = [
+    "JointTrajectory", "PointTable", "Reference", "TrajectoryPoint", "TrajectorySampler",
+    "TrajectorySegments", "accept_trajectory", "trajectory_segments",
+]
 
 
 class JointTrajectory(NamedTuple):
@@ -41,7 +44,8 @@ class JointTrajectory(NamedTuple):
     """
 
     joint_names: tuple[str, ...]
-    points: tuple[TrajectoryPoint, ...]
+    points: Sequence[TrajectoryPoint]
+    """A tuple, or a :class:`~.trajectory_points.PointTable` (what messages become)."""
     start_ns: int = 0
     held_joints: tuple[str, ...] = ()
     received_ns: int = 0
@@ -91,18 +95,50 @@ def accept_trajectory(trajectory: JointTrajectory, joints: Sequence[str], now_ns
                               f"not accepted (allow_partial_joints_goal is false), send all "
                               f"of {list(joints)}", "INVALID_JOINTS")
     start_ns = int(trajectory.start_ns) or int(now_ns)
-    points = []
+    if isinstance(trajectory.points, PointTable):
+        points: Sequence[TrajectoryPoint] = _accepted_table(trajectory.points, names, joints)
+    else:
+        points = _accepted_points(trajectory.points, names, joints)
+    last = trajectory.points[-1]
+    if not allow_nonzero_end_velocity and last.velocities is not None:
+        moving = [f"{name} {value:.6g} rad/s"
+                  for name, value in zip(names, last.velocities, strict=True)
+                  if abs(value) > END_VELOCITY_TOLERANCE]
+        if moving:
+            raise TrajectoryError(
+                f"the last point's velocity is not zero ({', '.join(moving)}): the arm would "
+                "overshoot where the trajectory ends (allow_nonzero_velocity_at_trajectory_end "
+                "is false)")
+    end_ns = start_ns + round(points[-1].time * 1e9)
+    if end_ns < now_ns:
+        raise TrajectoryError(f"trajectory ends {(now_ns - end_ns) * 1e-9:.3f} s in the past",
+                              "OLD_HEADER_TIMESTAMP")
+    return JointTrajectory(tuple(joints), points, start_ns, missing, int(now_ns))
+
+
+def _time_error(index: int, time: float) -> TrajectoryError:
+    return TrajectoryError(
+        f"point {index}: time_from_start {time} s must be >= 0 and strictly increasing")
+
+
+def _effort_error(index: int) -> TrajectoryError:
+    return TrajectoryError(
+        f"point {index} has effort: this controller computes the effort itself and "
+        "takes no feed-forward (time delay estimation would count it twice)")
+
+
+def _accepted_points(points: Sequence[TrajectoryPoint], names: tuple[str, ...],
+                     joints: Sequence[str]) -> tuple[TrajectoryPoint, ...]:
+    """:func:`accept_trajectory`'s checks of each point, and the point in ``joints`` order."""
+    accepted = []
     previous = -math.inf
-    for index, point in enumerate(trajectory.points):
+    for index, point in enumerate(points):
         time = float(point.time)
         if not math.isfinite(time) or time < 0 or time <= previous:
-            raise TrajectoryError(
-                f"point {index}: time_from_start {time} s must be >= 0 and strictly increasing")
+            raise _time_error(index, time)
         previous = time
         if point.effort is not None and len(point.effort):
-            raise TrajectoryError(
-                f"point {index} has effort: this controller computes the effort itself and "
-                "takes no feed-forward (time delay estimation would count it twice)")
+            raise _effort_error(index)
         fields: list[np.ndarray | None] = []
         for field, values in (("positions", point.positions), ("velocities", point.velocities),
                               ("accelerations", point.accelerations)):
@@ -120,22 +156,55 @@ def accept_trajectory(trajectory: JointTrajectory, joints: Sequence[str], now_ns
             fields.append(_to_joint_order(array, names, joints))
         positions, velocities, accelerations = fields
         assert positions is not None  # checked above
-        points.append(TrajectoryPoint(time, positions, velocities, accelerations))
-    last = trajectory.points[-1]
-    if not allow_nonzero_end_velocity and last.velocities is not None:
-        moving = [f"{name} {value:.6g} rad/s"
-                  for name, value in zip(names, last.velocities, strict=True)
-                  if abs(value) > END_VELOCITY_TOLERANCE]
-        if moving:
-            raise TrajectoryError(
-                f"the last point's velocity is not zero ({', '.join(moving)}): the arm would "
-                "overshoot where the trajectory ends (allow_nonzero_velocity_at_trajectory_end "
-                "is false)")
-    end_ns = start_ns + round(points[-1].time * 1e9)
-    if end_ns < now_ns:
-        raise TrajectoryError(f"trajectory ends {(now_ns - end_ns) * 1e-9:.3f} s in the past",
-                              "OLD_HEADER_TIMESTAMP")
-    return JointTrajectory(tuple(joints), tuple(points), start_ns, missing, int(now_ns))
+        accepted.append(TrajectoryPoint(time, positions, velocities, accelerations))
+    return tuple(accepted)
+
+
+def _accepted_table(table: PointTable, names: tuple[str, ...], joints: Sequence[str]
+                    ) -> PointTable:
+    """:func:`_accepted_points` with whole-array operations: the same checks, and the same
+    error (the first point's that fails, its first failing check) when several fail.
+    """
+    errors: list[tuple[int, int, TrajectoryError]] = []  # (point, check order, error)
+    times = table.times
+    previous = np.concatenate(([-math.inf], times[:-1]))
+    bad = ~np.isfinite(times) | (times < 0) | (times <= previous)
+    if bad.any():
+        index = int(bad.argmax())
+        errors.append((index, 0, _time_error(index, float(times[index]))))
+    if table.effort is not None:
+        errors.append((0, 1, _effort_error(0)))
+    if table.positions.shape[1] == 0:
+        errors.append((0, 2, TrajectoryError("point 0 has no positions")))
+    fields = (("positions", table.positions), ("velocities", table.velocities),
+              ("accelerations", table.accelerations))
+    for order, (field, values) in enumerate(fields, start=1):
+        if values is None or values.shape[1] == 0:
+            continue
+        if values.shape[1] != len(names):
+            errors.append((0, 2 * order + 1, TrajectoryError(
+                f"point 0: {field} has {values.shape[1]} values for {len(names)} joints")))
+            continue
+        finite = np.isfinite(values).all(axis=1)
+        if not finite.all():
+            index = int((~finite).argmax())
+            errors.append((index, 2 * order + 2,
+                           TrajectoryError(f"point {index}: {field} has non-finite values")))
+    if errors:
+        raise min(errors, key=lambda error: error[:2])[2]
+    columns = [list(joints).index(name) for name in names]
+
+    def in_joint_order(values: np.ndarray | None) -> np.ndarray | None:
+        if values is None:
+            return None
+        ordered = np.zeros((values.shape[0], len(joints)))
+        ordered[:, columns] = values
+        return ordered
+
+    positions = in_joint_order(table.positions)
+    assert positions is not None
+    return PointTable(times.copy(), positions, in_joint_order(table.velocities),
+                      in_joint_order(table.accelerations))
 
 
 def _to_joint_order(values: np.ndarray, names: Sequence[str], joints: Sequence[str]
@@ -147,44 +216,6 @@ def _to_joint_order(values: np.ndarray, names: Sequence[str], joints: Sequence[s
     return ordered
 
 
-def _segment_coefficients(p0: TrajectoryPoint, p1: TrajectoryPoint) -> np.ndarray:
-    """Polynomial coefficients c[0..5] (shape (6, n)) of the segment from p0 to p1,
-    in the time since p0: quintic, cubic or linear by the fields both points carry.
-    """
-    T = p1.time - p0.time
-    x0, x1 = p0.positions, p1.positions
-    coefficients = np.zeros((6, x0.size))
-    coefficients[0] = x0
-    if p0.velocities is None or p1.velocities is None:
-        coefficients[1] = (x1 - x0) / T
-        return coefficients
-    v0, v1 = p0.velocities, p1.velocities
-    coefficients[1] = v0
-    if p0.accelerations is None or p1.accelerations is None:
-        coefficients[2] = (3 * (x1 - x0) - (2 * v0 + v1) * T) / T ** 2
-        coefficients[3] = (2 * (x0 - x1) + (v0 + v1) * T) / T ** 3
-        return coefficients
-    a0, a1 = p0.accelerations, p1.accelerations
-    coefficients[2] = a0 / 2
-    coefficients[3] = ((20 * (x1 - x0) - (8 * v1 + 12 * v0) * T - (3 * a0 - a1) * T ** 2)
-                       / (2 * T ** 3))
-    coefficients[4] = ((30 * (x0 - x1) + (14 * v1 + 16 * v0) * T + (3 * a0 - 2 * a1) * T ** 2)
-                       / (2 * T ** 4))
-    coefficients[5] = (12 * (x1 - x0) - 6 * (v1 + v0) * T - (a0 - a1) * T ** 2) / (2 * T ** 5)
-    return coefficients
-
-
-def _derivative_coefficients(coefficients: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Coefficients of the first (5, n) and second (4, n) derivatives."""
-    velocity = coefficients[1:] * np.arange(1.0, 6.0)[:, None]
-    acceleration = velocity[1:] * np.arange(1.0, 5.0)[:, None]
-    return velocity, acceleration
-
-
-Segment = tuple[float, float, np.ndarray, np.ndarray, np.ndarray]
-"""(t0, t1, position, velocity and acceleration coefficients) of one polynomial piece."""
-
-
 class TrajectorySegments(NamedTuple):
     """A trajectory's pieces between consecutive points, computed once (off the control
     path: a goal of thousands of points takes milliseconds to prepare, then joins in
@@ -193,19 +224,22 @@ class TrajectorySegments(NamedTuple):
 
     point_ns: tuple[int, ...]
     """Each point's time on the controller's clock, ns."""
-    segments: tuple[Segment, ...]
+    segments: SegmentTable
     """The piece from point k to k + 1."""
+
+
+INT64_SAFE_NS = 2 ** 62
 
 
 def trajectory_segments(trajectory: JointTrajectory) -> TrajectorySegments:
     """The pieces of an accepted ``trajectory`` (:func:`accept_trajectory`'s output)."""
-    segments = []
-    for p0, p1 in itertools.pairwise(trajectory.points):
-        coefficients = _segment_coefficients(p0, p1)
-        segments.append((p0.time, p1.time, coefficients, *_derivative_coefficients(coefficients)))
-    return TrajectorySegments(
-        tuple(trajectory.start_ns + round(point.time * 1e9) for point in trajectory.points),
-        tuple(segments))
+    table = segment_table(trajectory.points)
+    offsets = table.times * 1e9
+    if offsets.size and abs(trajectory.start_ns) + np.abs(offsets).max() < INT64_SAFE_NS:
+        point_ns = (np.rint(offsets).astype(np.int64) + trajectory.start_ns).tolist()
+    else:  # beyond int64: Python's integers (round() is rint, half to even, as above)
+        point_ns = [trajectory.start_ns + round(offset) for offset in offsets.tolist()]
+    return TrajectorySegments(tuple(point_ns), table)
 
 
 class TrajectorySampler:
@@ -245,52 +279,70 @@ class TrajectorySampler:
         self._held_position = position[self._held]
         join_time = (join_ns - self.start_ns) * 1e-9
         due_ns = max(join_ns, trajectory.received_ns)
-        # the points left: those after due_ns, and one exactly at join_ns
+        # The points left: those after due_ns (a range, so that joining a trajectory of
+        # any length is constant time), and one exactly at join_ns if it is due.
         first_later = bisect.bisect_right(table.point_ns, due_ns)
         at_join = bisect.bisect_left(table.point_ns, join_ns)
-        indices = list(range(first_later, len(table.point_ns)))
-        if at_join < first_later and table.point_ns[at_join] == join_ns:
-            indices.insert(0, at_join)
+        count = len(table.point_ns)
+        extra = at_join if at_join < first_later and table.point_ns[at_join] == join_ns else None
         points = trajectory.points
         self._trajectory = trajectory
-        self._indices = indices
-        if not indices:  # every point is past: hold the last one
+        self._left = (extra, first_later, count)
+        head: list[Segment] = []  # the pieces before the table's: joined, or over dropped points
+        table_from = table_to = 0
+        if extra is None and first_later == count:  # every point is past: hold the last one
             self._prefix = [self._holding(points[-1])._replace(time=join_time)]
-            pieces: list[Segment] = []
             last = self._prefix[0]
         else:
             self._prefix = []
-            first = self._holding(points[indices[0]])
-            pieces = [table.segments[k] if k + 1 == k_next else self._segment(
-                self._holding(points[k]), self._holding(points[k_next]))
-                for k, k_next in itertools.pairwise(indices)]
-            if table.point_ns[indices[0]] > join_ns:
+            first_index = first_later if extra is None else extra
+            first = self._holding(points[first_index])
+            if first_later < count:
+                table_from, table_to = first_later, count - 1
+                if extra is not None and extra + 1 == first_later:
+                    table_from = extra
+                elif extra is not None:
+                    head.append(self._segment(self._holding(points[extra]),
+                                              self._holding(points[first_later])))
+            if table.point_ns[first_index] > join_ns:
                 start = TrajectoryPoint(
                     join_time, position, velocity if first.velocities is not None else None,
                     np.zeros(n) if first.accelerations is not None else None)
-                pieces.insert(0, self._segment(start, first))
+                head.insert(0, self._segment(start, first))
                 self._prefix = [start]
-            last = self._holding(points[indices[-1]])
-        self._segments = pieces
-        self._current = 0
+            last = self._holding(points[count - 1 if first_later < count else first_index])
+        self._head = head
+        self._table = table.segments
+        self._table_from = table_from
+        self._piece_count = len(head) + table_to - table_from
         self.end_time = last.time
-        self.times = np.array([piece[0] for piece in pieces] + [self.end_time])
+        self.times = np.concatenate(([piece[0] for piece in head],
+                                     self._table.times[table_from:table_to], [self.end_time]))
+        self._current = 0
+        self._current_piece = self._piece(0) if self._piece_count else None
         self._hold = Reference(last.positions, np.zeros(n), np.zeros(n))
-        first = self._prefix[0] if self._prefix else self._holding(points[indices[0]])
+        first = self._prefix[0] if self._prefix else first
         self._first = Reference(first.positions,
                                 np.zeros(n) if first.velocities is None else first.velocities,
                                 np.zeros(n) if first.accelerations is None else first.accelerations)
 
+    def _piece(self, index: int) -> Segment:
+        head = self._head
+        return head[index] if index < len(head) else self._table[
+            self._table_from + index - len(head)]
+
     @property
     def points(self) -> tuple[TrajectoryPoint, ...]:
         """The points it runs through, from the joined state on (built when asked)."""
+        extra, first_later, count = self._left
+        indices = ([] if extra is None else [extra]) + list(range(first_later, count))
         return (*self._prefix,
-                *(self._holding(self._trajectory.points[k]) for k in self._indices))
+                *(self._holding(self._trajectory.points[k]) for k in indices))
 
     @staticmethod
     def _segment(p0: TrajectoryPoint, p1: TrajectoryPoint) -> Segment:
-        coefficients = _segment_coefficients(p0, p1)
-        return (p0.time, p1.time, coefficients, *_derivative_coefficients(coefficients))
+        coefficients = segment_coefficients(p0, p1)
+        return (p0.time, p1.time, coefficients, *derivative_coefficients(coefficients))
 
     def _holding(self, point: TrajectoryPoint) -> TrajectoryPoint:
         if not self._held:
@@ -309,13 +361,14 @@ class TrajectorySampler:
         t = (stamp_ns - self.start_ns) * 1e-9
         if t >= self.end_time:
             return self._hold
-        if t < self.times[0] or not self._segments:
+        piece = self._current_piece
+        if t < self.times[0] or piece is None:
             return self._first
-        start, end, position, velocity, acceleration = self._segments[self._current]
-        if not start <= t < end:  # time moves forward: the search is rarely needed
+        if not piece[0] <= t < piece[1]:  # time moves forward: the search is rarely needed
             index = int(np.searchsorted(self.times, t, side="right")) - 1
-            self._current = min(max(index, 0), len(self._segments) - 1)
-            start, end, position, velocity, acceleration = self._segments[self._current]
+            self._current = min(max(index, 0), self._piece_count - 1)
+            piece = self._current_piece = self._piece(self._current)
+        start, _end, position, velocity, acceleration = piece
         dt = t - start
         powers = np.array((1.0, dt, dt * dt, dt * dt * dt, dt * dt * dt * dt, dt ** 5))
         reference = Reference(powers @ position, powers[:5] @ velocity, powers[:4] @ acceleration)

@@ -64,6 +64,7 @@ from ..names import (
 from ..params import ControllerParams, controller_schema, from_parameters
 from ..session import ControllerSession, PreparedGoal, check_trajectory_sizes
 from ..trajectory_status import TrajectoryStatus
+from . import gc_pauses
 from .control_loop import ControlLoop, LoopTopics
 from .controller_diagnostics import DIAGNOSTICS_TOPIC, diagnostic_array, health_status
 from .controller_messages import doubles, status_message
@@ -151,6 +152,7 @@ class ControllerNode(LifecycleNode):
             self.context, f"{self.get_name()}_loop", self.get_namespace(), session, topics,
             use_sim_time=bool(self.get_parameter("use_sim_time").value), events=self._events)
         self._publish_parameters()
+        gc_pauses.settle()
         limits = session.limits
         self.get_logger().info(
             f"configured: law {params.law} on joints {list(params.joints)}, effort limits "
@@ -175,6 +177,7 @@ class ControllerNode(LifecycleNode):
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Stop the control loop and forget the session."""
         self._shutdown_loop()
+        gc_pauses.thaw()
         return SUCCESS
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:

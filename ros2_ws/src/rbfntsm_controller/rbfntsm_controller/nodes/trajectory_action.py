@@ -36,6 +36,11 @@ from ..execution import GoalEvent, Outcome
 from ..names import FOLLOW_JOINT_TRAJECTORY
 from ..session import PreparedGoal
 from ..trajectory_status import TrajectoryStatus
+from . import gc_pauses
+
+RESULT_TIMEOUT_S = 60
+"""How long a finished goal's result is kept for a late get_result request, s (rclpy's
+default, 900 s, kept every goal with its trajectory for 15 minutes)."""
 
 StatusSink = Callable[..., None]
 """``(status, trajectory_msg, *, source, goal_id, goal)``: publish and log a verdict."""
@@ -81,7 +86,8 @@ class TrajectoryActionServer:
         self._server = ActionServer(
             node, FollowJointTrajectory, f"~/{FOLLOW_JOINT_TRAJECTORY}",
             execute_callback=self._never_called, goal_callback=self._on_goal,
-            handle_accepted_callback=self._on_accepted, cancel_callback=self._on_cancel)
+            handle_accepted_callback=self._on_accepted, cancel_callback=self._on_cancel,
+            result_timeout=RESULT_TIMEOUT_S)
         node.create_timer(1.0 / monitor_rate, self._publish_feedback)
 
     # -- the session's side ------------------------------------------------------------
@@ -96,6 +102,7 @@ class TrajectoryActionServer:
     # -- rclpy's callbacks -------------------------------------------------------------
 
     def _on_goal(self, goal: FollowJointTrajectory.Goal) -> GoalResponse:
+        gc_pauses.freeze_new()  # rclpy's objects of this goal: never scanned (gc_pauses)
         prepared = self._controller.prepare_goal(goal)
         if isinstance(prepared, PreparedGoal):
             self._prepared[id(goal)] = prepared
