@@ -69,11 +69,21 @@ class Points(NamedTuple):
     end: int
     """Where the last point ends."""
 
-    def offsets(self, part: str, field: int = 0) -> np.ndarray:
-        """(N,) offsets of ``part`` (``count``, ``data``, ``duration``) of each point."""
-        relative = [getattr(layout, f"{part}_offsets")[field] if part != "duration"
-                    else layout.duration_offset for layout in self.layouts]
-        return self.starts + np.where(self.starts % 8 == 0, relative[0], relative[1])
+    def _offsets(self, at_0: int, at_4: int) -> np.ndarray:
+        """(N,) ``starts`` plus the offset in a point starting at 0 or at 4 mod 8."""
+        return self.starts + np.where(self.starts % 8 == 0, at_0, at_4)
+
+    def count_offsets(self, field: int) -> np.ndarray:
+        """(N,) where each point's count of field ``field`` (index in FIELDS) lies."""
+        return self._offsets(*(layout.count_offsets[field] for layout in self.layouts))
+
+    def data_offsets(self, field: int) -> np.ndarray:
+        """(N,) where each point's first value of field ``field`` lies."""
+        return self._offsets(*(layout.data_offsets[field] for layout in self.layouts))
+
+    def duration_offsets(self) -> np.ndarray:
+        """(N,) where each point's time_from_start lies."""
+        return self._offsets(*(layout.duration_offset for layout in self.layouts))
 
 
 def lay_out_points(first: int, number: int, counts: tuple[int, ...]) -> Points:
@@ -188,12 +198,12 @@ def decode_trajectory(raw: bytes) -> ReceivedTrajectory | None:
         return None
     words = np.frombuffer(payload, dtype=order + "u4", count=len(payload) // 4)
     for field, count in enumerate(counts):
-        if not np.array_equal(words[points.offsets("count", field) // 4], np.full(number, count)):
+        if not np.array_equal(words[points.count_offsets(field) // 4], np.full(number, count)):
             return None
     doubles = np.frombuffer(payload, dtype=order + "f8", count=len(payload) // 8)
-    values = [doubles[(points.offsets("data", field) // 8)[:, None] + np.arange(count)]
+    values = [doubles[(points.data_offsets(field) // 8)[:, None] + np.arange(count)]
               .astype(np.float64) for field, count in enumerate(counts)]
-    durations = points.offsets("duration") // 4
+    durations = points.duration_offsets() // 4
     sec = words[durations].astype(np.int64)
     sec = np.where(sec >= 2 ** 31, sec - 2 ** 32, sec)  # int32
     nanosec = words[durations + 1].astype(np.int64)
@@ -217,12 +227,12 @@ def encode_points(received: ReceivedTrajectory, at: int) -> bytes:
     arrays = (table.positions, table.velocities, table.accelerations, table.effort)
     doubles = buffer.view("<f8")
     for field, (count, values) in enumerate(zip(counts, arrays, strict=True)):
-        words[(points.offsets("count", field) - base) // 4] = count
+        words[(points.count_offsets(field) - base) // 4] = count
         if count:
             assert values is not None
-            doubles[((points.offsets("data", field) - base) // 8)[:, None]
+            doubles[((points.data_offsets(field) - base) // 8)[:, None]
                     + np.arange(count)] = values
-    durations = (points.offsets("duration") - base) // 4
+    durations = (points.duration_offsets() - base) // 4
     words[durations] = received.time_from_start[:, 0].astype(np.int64) & 0xFFFFFFFF
     words[durations + 1] = received.time_from_start[:, 1]
     return buffer[at - base:points.end - base].tobytes()
