@@ -89,6 +89,30 @@ def test_every_law_returns_n_torques_and_a_full_record(name, n):
         assert record.rbf_weight_norms.shape == (n, 2)
 
 
+@pytest.mark.parametrize("n", [2, 7])
+@pytest.mark.parametrize("name", LAWS)
+def test_step_checked_gives_step_s_results_to_the_bit(name, n):
+    """The core's fast path (no input checks) against the public, checking step:
+    limits and rate limits on, so every branch after the law's computation runs.
+    """
+    checking = build(name, n, effort_limits=np.full(n, 5.0))
+    fast = build(name, n, effort_limits=np.full(n, 5.0))
+    for law in (checking, fast):
+        law.set_effort_rate_limit(np.full(n, 2000.0))
+    rng = np.random.default_rng(7 * n)
+    for _ in range(50):
+        q, dq, q_d, dq_d, ddq_d = rng.normal(size=(5, n))
+        period = float(rng.uniform(0.5e-3, 2e-3))
+        expected = checking.step(list(q), dq, q_d, dq_d, ddq_d, np.float64(period))
+        got = fast.step_checked(q, dq, q_d, dq_d, ddq_d, period)
+        assert type(got) is type(expected) and type(got.record) is type(expected.record)
+        assert got.torque.tobytes() == expected.torque.tobytes()
+        for field, value in expected.record._asdict().items():
+            assert getattr(got.record, field).tobytes() == value.tobytes(), field
+    with pytest.raises(InputError):  # the public step still checks
+        fast.step(q[:-1], dq, q_d, dq_d, ddq_d, 0.001)
+
+
 @pytest.mark.parametrize("name", LAWS)
 def test_every_law_regulates_a_double_integrator_to_zero(name):
     """A wrong sign in e, S, the equivalent term or u makes this diverge."""

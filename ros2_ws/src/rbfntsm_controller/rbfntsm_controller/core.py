@@ -170,7 +170,8 @@ class ControllerCore:
         self.params = params
 
     def update(self, stamp_ns: int, position: np.ndarray, velocity: np.ndarray, *,
-               hold_if: Callable[[Reference], bool] | None = None) -> CoreOutput:
+               hold_if: Callable[[Reference], bool] | None = None,
+               checked: bool = False) -> CoreOutput:
         """One step from a measured state, in ``joints`` order.
 
         The period is the time since the previous sample (the nominal period on
@@ -178,10 +179,15 @@ class ControllerCore:
         trajectory and holds the measured position from this step on (a tolerance
         violated: the torque of this step already holds). Raises InputError for a
         stamp that does not advance; the law's errors pass through.
+
+        ``checked``: the caller promises ``position`` and ``velocity`` are finite float64
+        arrays of shape (n,) (the session's joint-state reader makes them so), and the
+        law's input checks are skipped (:meth:`ControlLaw.step_checked`: the references
+        are the core's own, from an accepted trajectory or the measured position).
         """
         stamp_ns = int(stamp_ns)
         if self._last_stamp_ns is None:
-            period = self.params["period"]
+            period = float(self.params["period"])
         else:
             if stamp_ns <= self._last_stamp_ns:
                 raise InputError(f"joint state stamp {stamp_ns} ns does not advance past "
@@ -198,8 +204,9 @@ class ControllerCore:
         if hold_if is not None and hold_if(reference):
             self._pending = self._sampler = None
             self._hold = reference = _at_rest(position)
-        output = self.law.step(position, velocity, reference.position, reference.velocity,
-                               reference.acceleration, period)
+        step = self.law.step_checked if checked else self.law.step
+        output = step(position, velocity, reference.position, reference.velocity,
+                      reference.acceleration, period)
         self._last_stamp_ns = stamp_ns
         self._last_state = (position, velocity)
         return CoreOutput(stamp_ns, output.torque, reference, reference.position - position,

@@ -261,7 +261,9 @@ class ControllerSession:
             return event.outcome is not Outcome.SUCCEEDED  # JTC: hold the measured position
 
         try:
-            output = self.core.update(stamp_ns, position, velocity, hold_if=tolerance_violated)
+            # checked: the reader gave finite float64 (n,) arrays
+            output = self.core.update(stamp_ns, position, velocity, hold_if=tolerance_violated,
+                                      checked=True)
         except InputError as exc:
             return self._skip(str(exc))
         except NonFiniteOutputError as exc:

@@ -50,6 +50,9 @@ class LawOutput(NamedTuple):
     record: LawRecord
 
 
+_new_tuple = tuple.__new__
+
+
 def as_vector(value: object, size: int, name: str) -> np.ndarray:
     """Convert ``value`` to a float vector of shape ``(size,)`` or raise InputError."""
     try:
@@ -218,8 +221,22 @@ class ControlLaw(abc.ABC):
         if not (isinstance(period, (int, float, np.floating)) and math.isfinite(period)
                 and period > 0):
             raise InputError(f"period must be a finite number > 0 s, got {period!r}")
-        demand, sliding, switching, tde, norms = self._compute(
-            q, dq, q_d, dq_d, ddq_d, float(period))
+        return self.step_checked(q, dq, q_d, dq_d, ddq_d, float(period))
+
+    def step_checked(self, q: np.ndarray, dq: np.ndarray, q_d: np.ndarray, dq_d: np.ndarray,
+                     ddq_d: np.ndarray, period: float) -> LawOutput:
+        """:meth:`step` without its input checks, for a caller that made them already.
+
+        The arguments must be what :meth:`step`'s checks make of its own: float64 arrays
+        of shape (n,) (rad, rad/s, rad/s^2, as :meth:`step`) holding finite values, and a
+        Python float period > 0 s. Nothing here checks that (``ControllerCore``'s
+        control step: its states come checked from the joint-state reader and its
+        references from an accepted trajectory; the five conversions and the finite
+        check were a fifth of a 2-joint step). A non-finite value slipped through still
+        ends as a non-finite torque, and so as :class:`NonFiniteOutputError`, never as
+        a command. The results are :meth:`step`'s to the last bit.
+        """
+        demand, sliding, switching, tde, norms = self._compute(q, dq, q_d, dq_d, ddq_d, period)
         if not all_finite(demand):
             raise NonFiniteOutputError(
                 f"{self.name} computed a non-finite torque {demand.tolist()}")
@@ -229,12 +246,14 @@ class ControlLaw(abc.ABC):
         else:
             torque, saturated = demand, self._unsaturated
         if self._rate_limited:
-            change = self.effort_rate_limits * float(period)
+            change = self.effort_rate_limits * period
             torque = np.minimum(np.maximum(torque, self._applied - change), self._applied + change)
             saturated = torque != demand
         self._applied = torque
         self._commit(torque)
-        return LawOutput(torque, LawRecord(sliding, switching, tde, norms, demand, saturated))
+        # tuple.__new__: the named tuples' own __new__ is a Python call each (~0.3 us)
+        return _new_tuple(LawOutput, (torque, _new_tuple(
+            LawRecord, (sliding, switching, tde, norms, demand, saturated))))
 
     @abc.abstractmethod
     def _compute(self, q: np.ndarray, dq: np.ndarray, q_d: np.ndarray, dq_d: np.ndarray,
