@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from .errors import InputError
+from .laws.base import all_finite
 from .trajectory import JointTrajectory, TrajectoryPoint
 
 
@@ -28,12 +29,44 @@ def ns_to_stamp_fields(stamp_ns: int) -> tuple[int, int]:
     return sec, nanosec
 
 
+def joint_index(names: Sequence[str], joints: Sequence[str]) -> np.ndarray:
+    """Where each of ``joints`` is in a joint state's ``names``: indices, shape
+    (len(joints),); InputError for a name given twice or a joint missing.
+    """
+    names = tuple(names)
+    if len(set(names)) != len(names):
+        repeated = sorted(name for name, count in Counter(names).items() if count > 1)[:5]
+        raise InputError(f"joint state names joints more than once: {repeated}")
+    missing = [joint for joint in joints if joint not in names]
+    if missing:
+        raise InputError(f"joint state lacks joints {missing}")
+    return np.array([names.index(joint) for joint in joints])
+
+
+def pick_joints(names: int, index: np.ndarray, position: np.ndarray, velocity: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """A joint state's positions (rad) and velocities (rad/s), ``names`` values each,
+    taken at ``index`` (:func:`joint_index`): float64 arrays of shape (len(index),), or
+    InputError for lengths that are not one per name or a non-finite value among them.
+    """
+    if position.shape != (names,) or velocity.shape != (names,):
+        raise InputError(f"joint state has {names} names but {position.size} "
+                         f"positions and {velocity.size} velocities")
+    position = position[index]
+    velocity = velocity[index]
+    if not all_finite(position, velocity):
+        raise InputError("joint state has non-finite positions or velocities "
+                         "for controlled joints")
+    return position, velocity
+
+
 class JointStateReader:
     """Picks the controlled joints out of ``sensor_msgs/JointState`` messages by name.
 
     Extra joints are ignored, order does not matter, NaN in fields the controller
     does not use (effort) is fine. The name -> index map is cached while the
-    message's name list stays the same.
+    message's name list stays the same. (Its CDR bytes:
+    :class:`~rbfntsm_controller.joint_state_cdr.JointStateCdrReader`, the same values.)
     """
 
     def __init__(self, joints: Sequence[str]) -> None:
@@ -44,25 +77,12 @@ class JointStateReader:
     def read(self, msg: Any) -> tuple[int, np.ndarray, np.ndarray]:
         """(stamp_ns, positions, velocities) in ``joints`` order, or raise InputError."""
         names = tuple(msg.name)
-        if names != self._names:
-            if len(set(names)) != len(names):
-                repeated = sorted(name for name, count in Counter(names).items() if count > 1)[:5]
-                raise InputError(f"joint state names joints more than once: {repeated}")
-            missing = [joint for joint in self.joints if joint not in names]
-            if missing:
-                raise InputError(f"joint state lacks joints {missing}")
-            self._index = np.array([names.index(joint) for joint in self.joints])
+        if names != self._names or self._index is None:
+            self._index = joint_index(names, self.joints)
             self._names = names
-        position = np.asarray(msg.position, dtype=float)
-        velocity = np.asarray(msg.velocity, dtype=float)
-        if position.shape != (len(names),) or velocity.shape != (len(names),):
-            raise InputError(f"joint state has {len(names)} names but {position.size} "
-                             f"positions and {velocity.size} velocities")
-        position = position[self._index]
-        velocity = velocity[self._index]
-        if not (np.isfinite(position).all() and np.isfinite(velocity).all()):
-            raise InputError("joint state has non-finite positions or velocities "
-                             "for controlled joints")
+        position, velocity = pick_joints(len(names), self._index,
+                                         np.asarray(msg.position, dtype=float),
+                                         np.asarray(msg.velocity, dtype=float))
         return stamp_to_ns(msg.header.stamp), position, velocity
 
 

@@ -26,7 +26,8 @@ recorded run replays through exactly the logic that produced it:
   timeouts and watchdog bounds are read-only, the law switches only while no
   trajectory runs, and with a URDF a new Mbar must keep TDE stable.
 
-Messages are read by field name, so rclpy and rosbags messages both work.
+Messages are read by field name, so rclpy and rosbags messages both work; a joint state
+may also come as its CDR bytes (the node's raw subscription), read to the same values.
 """
 
 from __future__ import annotations
@@ -42,6 +43,7 @@ from .conversions import JointStateReader, trajectory_from_msg
 from .core import ControllerCore, CoreOutput, PreparedTrajectory
 from .errors import InputError, NonFiniteOutputError, ParameterError, RbfntsmError, TrajectoryError
 from .execution import Execution, GoalEvent, Outcome
+from .joint_state_cdr import JointStateCdrReader
 from .laws import DynamicsModel, Requirement, law_class
 from .limits import JointLimits, resolve_limits
 from .params import ControllerParams, controller_specs, from_parameters
@@ -159,6 +161,7 @@ class ControllerSession:
             self._guard.check(params.mbar)
         self.core = ControllerCore(params, model=model)
         self.reader = JointStateReader(params.joints)
+        self.cdr_reader = JointStateCdrReader(params.joints)
         self.zero_effort = np.zeros(params.n_joints)
         self.plausibility = Plausibility(self.limits, PlausibilitySettings(
             params["plausibility.position_margin"], params["plausibility.velocity_margin"],
@@ -205,7 +208,9 @@ class ControllerSession:
         """Answer a ``sensor_msgs/JointState``.
 
         Args:
-            msg: the message.
+            msg: the message (fields by name: rclpy's, a bag's), or its CDR bytes (a raw
+                subscription's; :class:`~rbfntsm_controller.joint_state_cdr.JointStateCdrReader`
+                reads the same values, and bytes that are not a JointState are skipped).
             received_ns: when it arrived, ns, on the clock :meth:`check_state_timeout` is
                 given (the node: steady time).
             now_ns: the controller's clock (ROS time) at receipt, ns; None or 0 when it
@@ -214,7 +219,8 @@ class ControllerSession:
                 an unstamped state (stamp 0) is stamped with it.
         """
         try:
-            stamp_ns, position, velocity = self.reader.read(msg)
+            stamp_ns, position, velocity = (self.cdr_reader.read(msg) if isinstance(msg, bytes)
+                                            else self.reader.read(msg))
         except InputError as exc:
             return self._skip(str(exc))
         if now_ns:

@@ -148,8 +148,10 @@ class ControlLoop:
             JointTrajectoryControllerState, topics["controller_state"], OUTPUT_QOS)
         self._law_state_pub = self.node.create_publisher(LawState, topics["law_state"],
                                                          OUTPUT_QOS)
+        # Raw: the session reads the CDR bytes (joint_state_cdr); rclpy's deserialisation
+        # into a JointState object cost more than the rest of reading it
         self.node.create_subscription(JointState, topics["joint_states"], self._on_joint_state,
-                                      JOINT_STATE_QOS)
+                                      JOINT_STATE_QOS, raw=True)
         # Steady clock: feedback loss must be noticed even when sim time stops with it.
         self.node.create_timer(STATE_CHECK_PERIOD_S, self._on_timer,
                                clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -260,7 +262,7 @@ class ControlLoop:
             f"trajectory; waiting for joint states")
         self._forward_events()
 
-    def _on_joint_state(self, msg: JointState) -> None:
+    def _on_joint_state(self, msg: bytes | JointState) -> None:
         received_ns = time.perf_counter_ns()
         if not self._jobs.empty():
             self._run_jobs()
