@@ -4,21 +4,22 @@
     python benchmarks/profile_controller.py [--steps 3000] [--config FILE] [--law LAW]
         [--no-listener] [--cprofile]
 
-Builds the real ``ControllerNode`` in this process (the config's parameters) and
-feeds its ``_on_joint_state`` a moving 1 kHz JointState, without the middleware on
-the way in (the message is built here, not taken from DDS). Two ways to publish the
-per-step messages alternate step by step: serialised in place (what the node does) and
-the message objects (rclpy serialises them: the node before issue 11). The callback's own code is
-repeated here statement by statement with a clock read between them, so each part's
-time is measured where it is spent:
+Builds the real ``ControllerNode`` in this process (the config's parameters; the wind-up
+watch off, as in ``round_trip.py``) and feeds its control loop's ``_on_joint_state`` a
+moving 1 kHz JointState, without the middleware on the way in: its CDR bytes when the
+loop subscribes raw, else the message rclpy would deserialise from them (the
+deserialisation is timed, as the part rclpy does before a typed callback). Each part is
+the real object's method wrapped in a timer (the wrappers' clock reads count in their
+parts), so the same script measures older code run from a copy of its sources
+(``PYTHONPATH=/tmp/orig/ros2_ws/src/rbfntsm_controller:$PYTHONPATH``):
 
-- ``read``: the session's JointStateReader (names -> indices, arrays, finite check);
-- ``core`` without ``law.step`` (period, reference sampling, bookkeeping), ``law.step``;
-- the rest of ``session.on_joint_state`` (the execution check, the StepResult);
-- the command message (``Float64MultiArray(data=doubles(effort))``) and its publish;
-- ``messages.fill`` (controller_state and law_state, serialised in place), their two
-  publishes;
-- ``_handle_events``.
+- ``rclpy deserialise`` (typed subscription only), ``read the state`` (the session's
+  reader: names -> indices, arrays, finite check);
+- ``session.on_joint_state`` without the read and ``law.step`` (checks, core, bookkeeping),
+  ``law.step``;
+- the command message and its publish; ``messages.fill`` (controller_state and law_state,
+  serialised in place) and their publishes;
+- the rest of the callback (the loop's own code, the wrappers' calls).
 
 A listener process (``--listen``) subscribes to the three published topics with the
 recorder's QoS, so the publishes pay for a matched reliable reader as they do in a run
@@ -85,13 +86,11 @@ def main() -> int:
         return listen()
 
     import rclpy
+    from rclpy.serialization import deserialize_message, serialize_message
     from rclpy.signals import SignalHandlerOptions
     from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64MultiArray
 
-    from rbfntsm_controller.nodes.controller_messages import doubles
     from rbfntsm_controller.nodes.controller_node import ControllerNode
-    from rbfntsm_controller.session import StepKind
 
     sys.path.insert(0, str(REPO / "ros2_ws" / "src" / "arm_sim"))
     from arm_sim.ros_experiment import DomainLease
@@ -103,121 +102,105 @@ def main() -> int:
         listener = subprocess.Popen([sys.executable, __file__, "--listen"],
                                     env=dict(os.environ), stdout=subprocess.DEVNULL,
                                     stderr=subprocess.DEVNULL, start_new_session=True)
-    rclpy.init(args=["--ros-args", "--params-file", str(args.config), "-p",
-                     f"law:={args.law}"], signal_handler_options=SignalHandlerOptions.NO)
+    # a sine is not an arm answering its torque: the wind-up watch would trip (as in
+    # round_trip.py); every other check runs
+    rclpy.init(args=["--ros-args", "--params-file", str(args.config), "-p", f"law:={args.law}",
+                     "-p", "watchdog.windup_effort:=1.0e9", "-p", "watchdog.stall_time:=1.0e9",
+                     "-p", "state_timeout:=120.0"],
+               signal_handler_options=SignalHandlerOptions.NO)
     node = ControllerNode()
+    loop = node._loop
     try:
         if listener is not None:
             deadline = time.monotonic() + 60
-            while node._command_pub.get_subscription_count() < 1 or \
-                    node._law_state_pub.get_subscription_count() < 1:
+            while loop._command_pub.get_subscription_count() < 1 or \
+                    loop._law_state_pub.get_subscription_count() < 1:
                 if time.monotonic() > deadline:
                     raise SystemExit("the listener did not show up")
                 time.sleep(0.05)
-        joints = list(node._session.params.joints)
+        session = loop.session
+        joints = list(session.params.joints)
         n = len(joints)
         msg = JointState(name=joints)
         clock = time.thread_time_ns if args.cpu else time.perf_counter_ns
+        [subscription] = [s for s in loop.node.subscriptions
+                          if s.topic_name.endswith("joint_states")]
+        raw_input = bool(getattr(subscription, "raw", False))
 
-        def state(k: int) -> JointState:
+        def state(k: int) -> bytes:
             t = k * 1e-3
             msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(
                 1_000_000_000 + k * 1_000_000, 1_000_000_000)
             msg.position = [0.1 * math.sin(t + i) for i in range(n)]
             msg.velocity = [0.1 * math.cos(t + i) for i in range(n)]
             msg.effort = [0.0] * n
-            return msg
+            return serialize_message(msg)
 
-        session = node._session
-        core = session.core
-        parts = ("read", "core (no law)", "law.step", "session rest", "command msg",
-                 "command publish", "messages.fill", "state publish", "law_state publish",
-                 "handle_events", "total")
-        law_step = core.law.step
-        law_ns = [0]
+        # Each part is the real object's method, timed by a wrapper (its clock reads
+        # count in the part); "rest" is the callback's time outside them.
+        spent: dict[str, int] = {}
 
-        def timed_step(*a):
-            start = clock()
-            out = law_step(*a)
-            law_ns[0] = clock() - start
-            return out
+        def timed(name: str, function):
+            def wrapper(*a, **kw):
+                start = clock()
+                try:
+                    return function(*a, **kw)
+                finally:
+                    spent[name] = spent.get(name, 0) + clock() - start
+            return wrapper
 
-        core.law.step = timed_step
-        from rbfntsm_controller.session import StepResult
-        tables = {"serialised in place": np.zeros((args.steps, len(parts))),
-                  "message objects": np.zeros((args.steps, len(parts)))}
+        law = session.core.law
+        readers = [session.reader] + ([session.cdr_reader] if hasattr(session, "cdr_reader")
+                                      else [])
+        patched = [(reader, "read", "read the state") for reader in readers] + [
+            (law, "step", "law.step"), (law, "step_checked", "law.step"),
+            (loop._messages, "command_cdr", "command msg"),
+            (loop._messages, "fill", "messages.fill"),
+            (loop._state_pub, "publish", "state publish"),
+            (loop._law_state_pub, "publish", "law_state publish"),
+            (session, "on_joint_state", "session.on_joint_state")]
+        for obj, attribute, name in patched:
+            if hasattr(obj, attribute):
+                setattr(obj, attribute, timed(name, getattr(obj, attribute)))
+        command_pub = loop._command_pub
+        command_pub.publish = timed("command publish", command_pub.publish)
+        parts = ["rclpy deserialise", "read the state", "session.on_joint_state", "law.step",
+                 "command msg", "command publish", "messages.fill", "state publish",
+                 "law_state publish", "rest", "total"]
+        table = np.zeros((args.steps, len(parts)))
         k = 0
         for row in range(-300, args.steps):  # 300 warm-up steps
-            for mode, table in tables.items():  # the two ways to publish, alternately
-                k += 1
-                m = state(k)
-                t0 = clock()
-                # --- ControllerSession.on_joint_state, statement by statement ---
-                stamp_ns, position, velocity = session.reader.read(m)
-                t1 = clock()
-                output = core.update(stamp_ns, position, velocity)
-                t2 = clock()
-                session._last_valid_ns = t2
-                session._last_answered_ns = stamp_ns
-                resumed, session._timed_out = session._timed_out, False
-                if session._execution is not None:
-                    session._execution.check(stamp_ns, output.error,
-                                             output.reference.velocity - velocity)
-                result = StepResult(StepKind.COMMAND, output.effort, output, resumed=resumed)
-                t3 = clock()
-                # --- ControllerNode._on_joint_state after the session ---
-                command = (Float64MultiArray(data=doubles(result.effort))
-                           if mode == "message objects"
-                           else node._messages.command_cdr(result.effort))
-                t4 = clock()
-                node._command_pub.publish(command)
-                t5 = clock()
-                messages = node._messages
-                messages.fill(result.output)
-                if mode == "message objects":  # before issue 11: rclpy serialises them
-                    messages.fill_messages()
-                    t6 = clock()
-                    node._state_pub.publish(messages.state)
-                    t7 = clock()
-                    node._law_state_pub.publish(messages.law_state)
-                else:
-                    t6 = clock()
-                    node._state_pub.publish(messages.state_cdr)
-                    t7 = clock()
-                    node._law_state_pub.publish(messages.law_state_cdr)
-                t8 = clock()
-                node._handle_events()
-                t9 = clock()
-                if row >= 0:
-                    law = law_ns[0]
-                    table[row] = (t1 - t0, t2 - t1 - law, law, t3 - t2, t4 - t3, t5 - t4,
-                                  t6 - t5, t7 - t6, t8 - t7, t9 - t8, t9 - t0)
-        core.law.step = law_step
-        del core.law.step  # back to the class's method
-        # the real callback, as a whole
-        whole = np.empty(args.steps)
-        for row in range(args.steps):
             k += 1
-            m = state(k)
+            data = state(k)
+            spent.clear()
             t0 = clock()
-            node._on_joint_state(m)
-            whole[row] = clock() - t0
+            if raw_input:
+                loop._on_joint_state(data)
+            else:  # what rclpy does before the callback of a typed subscription
+                m = deserialize_message(data, JointState)
+                spent["rclpy deserialise"] = clock() - t0
+                loop._on_joint_state(m)
+            total = clock() - t0
+            if row >= 0:
+                values = [spent.get(part, 0) for part in parts[:-2]]
+                # the session's part holds the read and the law: shown without them
+                values[2] -= values[1] + values[3]
+                table[row] = (*values, total - sum(values), total)
+        for obj, attribute, _ in patched:
+            if attribute in vars(obj):
+                delattr(obj, attribute)  # back to the class's method
+        del command_pub.publish
         one, five, _ = os.getloadavg()
         print(f"controller_node joint-state callback, {n} joints ({args.config.name}, law "
-              f"{args.law}), {args.steps} steps, listener "
-              f"{'off' if listener is None else 'on'}, "
+              f"{args.law}), {args.steps} steps, input {'raw CDR' if raw_input else 'JointState'}"
+              f", listener {'off' if listener is None else 'on'}, "
               f"{'thread CPU' if args.cpu else 'wall'} time; load average {one:.2f} / {five:.2f}, "
               f"{os.cpu_count()} cores")
-        for mode, table in tables.items():
-            print(f"{mode}:")
-            print(f"  {'part':<20} {'median':>8} {'mean':>8} {'p99':>8}  us")
-            us = table * 1e-3
-            for j, part in enumerate(parts):
-                print(f"  {part:<20} {np.median(us[:, j]):>8.1f} {us[:, j].mean():>8.1f} "
-                      f"{np.percentile(us[:, j], 99):>8.1f}")
-        print(f"{'_on_joint_state':<20} {np.median(whole) * 1e-3:>8.1f} "
-              f"{whole.mean() * 1e-3:>8.1f} {np.percentile(whole, 99) * 1e-3:>8.1f}"
-              "  (the real callback, as a whole)")
+        print(f"  {'part':<24} {'median':>8} {'mean':>8} {'p99':>8}  us")
+        us = table * 1e-3
+        for j, part in enumerate(parts):
+            print(f"  {part:<24} {np.median(us[:, j]):>8.1f} {us[:, j].mean():>8.1f} "
+                  f"{np.percentile(us[:, j], 99):>8.1f}")
         if args.cprofile:
             import cProfile
             import pstats
@@ -225,7 +208,8 @@ def main() -> int:
             profiler.enable()
             for _ in range(args.steps):
                 k += 1
-                node._on_joint_state(state(k))
+                data = state(k)
+                loop._on_joint_state(data if raw_input else deserialize_message(data, JointState))
             profiler.disable()
             pstats.Stats(profiler).sort_stats("tottime").print_stats(25)
     finally:
