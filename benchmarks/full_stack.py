@@ -10,9 +10,9 @@ Wall clock (default): runs ``rbfntsm-run --mode wallclock`` (plant, controller,
 reference and recorder, each a process, on this machine's cores) ``--runs`` times and
 reads each bag: of the joint states the plant published inside the trajectory's
 window (its start for the run's duration, as ``rbfntsm-report`` cuts it), how many the
-controller answered (a ``~/controller_state`` with that stamp), and the plant's period
-(the differences of those states' stamps: median, p99, max). Goals at 1 kHz: >= 99.9 %
-answered, period p99 <= 1.5 ms.
+controller answered (a ``~/law_state``, its one-per-step record, with that stamp), and
+the plant's period (the differences of those states' stamps: median, p99, max). Goals
+at 1 kHz: >= 99.9 % answered, period p99 <= 1.5 ms.
 
 ``--lockstep``: runs ``rbfntsm-run`` in lockstep mode ``--runs`` times and prints the
 wall time of the closed loop (its first step to its last, as rbfntsm-run's monitor saw
@@ -41,7 +41,7 @@ def answered(bag: Path, duration: float) -> dict[str, float]:
     from rbfntsm_controller.analysis.bag_runs import trajectory_windows
     from rbfntsm_controller.bags.reader import read_bag
     from rbfntsm_controller.conversions import stamp_to_ns
-    from rbfntsm_controller.names import CONTROLLER_STATE_TOPIC, JOINT_STATES_TOPIC
+    from rbfntsm_controller.names import CONTROLLER_LAW_STATE_TOPIC, JOINT_STATES_TOPIC
 
     windows = trajectory_windows(bag)
     if not windows:
@@ -49,7 +49,7 @@ def answered(bag: Path, duration: float) -> dict[str, float]:
     start = windows[-1].start_ns
     end = start + round(duration * 1e9)
     states, answers = [], set()
-    for topic, _, msg in read_bag(bag, [JOINT_STATES_TOPIC, CONTROLLER_STATE_TOPIC]):
+    for topic, _, msg in read_bag(bag, [JOINT_STATES_TOPIC, CONTROLLER_LAW_STATE_TOPIC]):
         stamp = stamp_to_ns(msg.header.stamp)
         if topic == JOINT_STATES_TOPIC:
             states.append(stamp)

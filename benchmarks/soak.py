@@ -10,7 +10,9 @@ Starts, as ``ros2 run`` would and each in its own process, ``plant_node`` (the P
 ``recorder_node`` (every default topic) and, in this process, a reference that sends
 the Panda demo trajectory (``config/trajectories/panda_demo.yaml``, 4 s, rest to rest)
 every ``--period`` s, and a witness that takes the header stamp of every
-``/joint_states`` and ``~/controller_state`` message (raw, no deserialisation).
+``/joint_states`` and ``~/law_state`` message (raw, no deserialisation; the law
+state is the controller's one-per-step record, the controller state comes at
+``state_publish_rate``).
 
 Prints and (``--out``) writes as ``soak.json``:
 
@@ -43,7 +45,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 import rclpy
-from control_msgs.msg import JointTrajectoryControllerState
+from rbfntsm_msgs.msg import LawState
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -56,8 +58,8 @@ from arm_sim.ros_experiment import DomainLease
 from rbfntsm_controller.bags import bag_info
 from rbfntsm_controller.names import (
     COMMAND_TOPIC,
+    CONTROLLER_LAW_STATE_TOPIC,
     CONTROLLER_NODE,
-    CONTROLLER_STATE_TOPIC,
     CONTROLLER_TRAJECTORY_TOPIC,
     JOINT_STATES_TOPIC,
     RECORDER_NODE,
@@ -104,9 +106,9 @@ class Witness:
         self.executor.add_node(self.node)
         reliable = QoSProfile(depth=WITNESS_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
         self.stamps: dict[str, array[int]] = {JOINT_STATES_TOPIC: array("q"),
-                                              CONTROLLER_STATE_TOPIC: array("q")}
+                                              CONTROLLER_LAW_STATE_TOPIC: array("q")}
         for topic, cls in ((JOINT_STATES_TOPIC, JointState),
-                           (CONTROLLER_STATE_TOPIC, JointTrajectoryControllerState)):
+                           (CONTROLLER_LAW_STATE_TOPIC, LawState)):
             self.node.create_subscription(cls, topic, self._collector(topic), reliable, raw=True)
         self.trajectory = trajectory_to_msg(load_trajectory_file(TRAJECTORY), 0)
         self.publisher = self.node.create_publisher(
@@ -259,7 +261,7 @@ def figures(args: argparse.Namespace, bag: Path, logs: Path, witness: Witness,
     steps = STEPS_LINE.search(controller_log)
     control_steps = int(steps.group(1)) if steps else 0
     info = bag_info(bag)
-    recorded: dict[str, list[int]] = {JOINT_STATES_TOPIC: [], CONTROLLER_STATE_TOPIC: []}
+    recorded: dict[str, list[int]] = {JOINT_STATES_TOPIC: [], CONTROLLER_LAW_STATE_TOPIC: []}
     for message in read_bag_raw(bag, list(recorded)):
         recorded[message.topic].append(header_stamp_ns(message.data))
     lost = {}

@@ -52,14 +52,17 @@ PID = """
 """
 
 
-def params_yaml(body: str = PID, state_timeout: float = 30.0) -> str:
+def params_yaml(body: str = PID, state_timeout: float = 30.0,
+                state_publish_rate: float = 0.0) -> str:
     """The controller's parameter file; the long default timeout never fires in a test
-    (a reset between two steps would move the held position)."""
+    (a reset between two steps would move the held position); a controller state every
+    step (``state_publish_rate`` 0): last_state() reads the one of each joint state."""
     return ("rbfntsm_controller:\n  ros__parameters:\n    joints: [joint_a, joint_b]\n"
             f"    state_timeout: {state_timeout}\n"
             # the probe's joint states jump (10 rad in one step): no plausibility bound
             "    effort_limits: [1.0e6, 1.0e6]\n"
             "    plausibility: {max_speed: 1.0e6, max_position: 1.0e6}\n"
+            f"    state_publish_rate: {state_publish_rate}\n"
             + body.strip("\n") + "\n")
 
 

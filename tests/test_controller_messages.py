@@ -9,7 +9,7 @@ from std_msgs.msg import Float64MultiArray
 
 from rbfntsm_controller.core import CoreOutput
 from rbfntsm_controller.laws.base import LawRecord
-from rbfntsm_controller.nodes.controller_messages import ControllerStateMessages
+from rbfntsm_controller.nodes.controller_messages import ControllerStateMessages, StatePublishRate
 from rbfntsm_controller.trajectory import Reference
 
 
@@ -62,3 +62,41 @@ def test_feedback_is_the_last_step_filled():
     feedback = messages.fill_feedback()
     assert list(feedback.actual.positions) == [0.2, 0.4]
     assert feedback.header.stamp.nanosec == 20_000_000
+
+
+def test_a_step_without_its_controller_state_fills_the_law_state_only():
+    messages = ControllerStateMessages(["a", "b"], "tdc")
+    zeros = np.zeros(2)
+    record = LawRecord(zeros, zeros, zeros, np.zeros((2, 2)), zeros, np.zeros(2, dtype=bool))
+
+    def output(k):
+        return CoreOutput(k * 10_000_000, zeros + k, Reference(zeros, zeros, zeros), zeros,
+                          0.01, record, zeros, zeros)
+
+    messages.fill(output(1))
+    state = messages.state_cdr
+    messages.fill(output(2), state=False)
+    assert messages.state_cdr == state
+    law_state = deserialize_message(messages.law_state_cdr, LawState)
+    assert law_state.header.stamp.nanosec == 20_000_000 and list(law_state.effort) == [2.0, 2.0]
+
+
+def due_steps(rate, period, stamps):
+    publish_rate = StatePublishRate(rate, period)
+    return [k for k, stamp in enumerate(stamps) if publish_rate.due(stamp)]
+
+
+def test_controller_state_is_published_at_the_rate_on_the_stamps():
+    ms = 1_000_000
+    exact = [k * ms for k in range(200)]
+    assert due_steps(50.0, 0.001, exact) == list(range(0, 200, 20))  # JTC's default
+    assert due_steps(0.0, 0.001, exact) == list(range(200))  # 0: every step
+    assert due_steps(1000.0, 0.001, exact) == list(range(200))  # the state rate: every step
+    assert due_steps(5000.0, 0.001, exact) == list(range(200))
+    rng = np.random.default_rng(2)
+    jittered = [k * ms + int(rng.integers(-300_000, 300_000)) for k in range(2000)]
+    assert due_steps(1000.0, 0.001, jittered) == list(range(2000))
+    published = due_steps(50.0, 0.001, jittered)
+    assert len(published) == 100 and set(np.diff(published)) <= {19, 20, 21}
+    # a driver restarted: its stamps start over, and the first one is published
+    assert due_steps(50.0, 0.001, [5 * ms, 6 * ms, 1 * ms, 2 * ms]) == [0, 2]

@@ -18,6 +18,7 @@ from builtin_interfaces.msg import Time
 from controller_probe import (
     CONTROLLER,
     JOINTS,
+    NS,
     PID,
     REFERENCE,
     SEND,
@@ -31,8 +32,11 @@ from controller_probe import (
     trajectory_msg,
     write_params,
 )
+from rbfntsm_msgs.msg import LawState
 from rosgraph_msgs.msg import Clock
 
+from rbfntsm_controller.conversions import stamp_to_ns
+from rbfntsm_controller.nodes.controller_messages import StatePublishRate
 from rbfntsm_controller.params import controller_params_from_yaml, load_controller_params
 
 from ros_processes import RosTestNode, ros_env, start_node, stop, wait_for
@@ -105,6 +109,28 @@ def test_commands_in_joints_order_hold_and_live_retune(tmp_path):
         assert len(probe.commands) == count + 1
         probe.last_state()  # of the good state
     assert "non-finite torque" in process.output()
+
+
+def test_controller_state_at_state_publish_rate_and_a_law_state_every_step(tmp_path):
+    """50 Hz of the probe's 100 Hz stamps (period 0.01 s): every other controller state;
+    a law state, stamped, for every command (what replay reads to know the steps)."""
+    with controller(tmp_path, params_yaml(state_publish_rate=50.0)) as process, \
+            RosTestNode("controller_probe") as ros:
+        probe = Probe(ros)
+        law_states = probe._subscribe(LawState, f"{NS}/law_state")
+        probe.wait_for_controller(process)
+        for k in range(20):
+            probe.step({"joint_a": 0.1 + 0.001 * k, "joint_b": -0.2})
+        wait_for(lambda: len(law_states) == len(probe.commands), WAIT_S,
+                 message="a law state for every command")
+        stamps = [stamp_to_ns(msg.header.stamp) for msg in law_states.messages]
+        publish_rate = StatePublishRate(50.0, 0.01)
+        expected = [stamp for stamp in stamps if publish_rate.due(stamp)]
+        assert 10 <= len(expected) <= len(stamps) // 2 + 1
+        wait_for(lambda: len(probe.controller_state) >= len(expected), WAIT_S,
+                 message="the controller states")
+        assert [stamp_to_ns(msg.header.stamp) for msg in probe.controller_state.messages] == \
+            expected
 
 
 def test_trajectory_status_and_the_tools(tmp_path):

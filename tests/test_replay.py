@@ -181,17 +181,23 @@ def test_cli_bad_input_is_exit_2_with_a_clear_message(capsys, tmp_path, case, re
 # -- pairing: what live runs do that a lockstep run does not -----------------------------
 
 def rewrite(source: Path, target: Path, insert=(), drop: tuple[str, ...] = (),
-            delay_from: int | None = None, delay: int = 0) -> Path:
+            delay_from: int | None = None, delay: int = 0, thin: tuple[str, int] | None = None
+            ) -> Path:
     """``source`` copied raw into ``target`` without the topics ``drop``, plus ``insert``:
     (topic, stamp, rosbags message); messages stamped from ``delay_from`` on are
-    stamped ``delay`` ns later."""
+    stamped ``delay`` ns later; ``thin`` (topic, k): only every k-th message of topic."""
     extra = sorted(insert, key=lambda item: item[1])
     typestore = jazzy_typestore()
     keep = [topic for topic in bag_connections(source) if topic.topic not in drop]
     with BagRecorder(target, custom_data=bag_custom_data(source)) as bag:
         for topic in keep:
             bag.add_topic(topic.topic, topic.msgtype, qos=topic.offered_qos)
+        seen: dict[str, int] = {}
         for message in read_bag_raw(source, [topic.topic for topic in keep]):
+            if thin is not None and message.topic == thin[0]:
+                seen[message.topic] = count = seen.get(message.topic, 0) + 1
+                if (count - 1) % thin[1]:
+                    continue
             while extra and extra[0][1] <= message.timestamp_ns:
                 topic, stamp, msg = extra.pop(0)
                 bag.write_raw(topic, stamp, typestore.serialize_cdr(msg, bag.topics[topic]))
@@ -221,7 +227,7 @@ def test_states_the_live_controller_never_saw_or_skipped_do_not_shift_the_pairin
     _, at, state = states[k]
     _, next_at, _ = states[k + 1]
     # (1) a state the recorder got but the controller's depth-1 queue dropped: stamped
-    # between k and k + 1, never answered (no controller state for it)
+    # between k and k + 1, never answered (no law state for it)
     dropped = shifted(state, 5_000_000, 0.01)
     # (2) a lockstep plant's republished state (same stamp): skipped, as live
     bag = rewrite(NTSMC, tmp_path / "bag", [("/joint_states", (at + next_at) // 2, dropped),
@@ -234,17 +240,51 @@ def test_states_the_live_controller_never_saw_or_skipped_do_not_shift_the_pairin
     assert replay.paired == 200 and replay.deviation.within_tolerance
 
 
-def test_without_controller_state_an_unseen_state_parts_them_where_it_was(tmp_path):
-    """The pairing is only as good as what the bag says: without ~/controller_state the
-    dropped state is fed and the replay parts from it on, at the right step."""
+def test_without_law_or_controller_state_an_unseen_state_parts_them_where_it_was(tmp_path):
+    """The pairing is only as good as what the bag says: without ~/law_state and
+    ~/controller_state the dropped state is fed and the replay parts from it on, at the
+    right step."""
     states = recorded_states(NTSMC)
     _, at, state = states[120]
     bag = rewrite(NTSMC, tmp_path / "bag",
                   [("/joint_states", at + 1, shifted(state, 5_000_000, 0.01))],
-                  drop=("/rbfntsm_controller/controller_state",))
+                  drop=(CONTROLLER_STATE, LAW_STATE))
     replay = replay_controller(load_recorded_run(bag))
     assert replay.run.answered_stamps is None and replay.not_seen_live == 0
     assert replay.deviation.first_parting.index == 121
+
+
+WALLCLOCK = GOLDEN_DIR / "paper_2dof_rbfntsmstw_wallclock"
+CONTROLLER_STATE = "/rbfntsm_controller/controller_state"
+LAW_STATE = "/rbfntsm_controller/law_state"
+
+
+@pytest.mark.parametrize("change", [
+    {"thin": (CONTROLLER_STATE, 20)},  # a controller at state_publish_rate (50 Hz of 1 kHz)
+    {"drop": (CONTROLLER_STATE,)},  # state_publish_rate of a rate the run never reached
+    {"drop": (LAW_STATE,)},  # an older controller's bag, as a recorder that left it out
+], ids=["controller_state thinned", "no controller_state", "no law_state"])
+def test_the_answered_states_come_from_law_state_or_an_every_step_controller_state(
+        tmp_path, change):
+    """The golden bags are an older controller's: law_state and controller_state every
+    step. Either one tells which states the live controller answered (the wall-clock
+    bag has states it never saw): the replay stays exact without the other."""
+    expected = replay_controller(load_recorded_run(WALLCLOCK))
+    assert expected.not_seen_live > 0
+    replay = replay_controller(load_recorded_run(rewrite(WALLCLOCK, tmp_path / "bag",
+                                                         **change)))
+    np.testing.assert_array_equal(replay.deviation.max_abs, 0.0)
+    np.testing.assert_array_equal(replay.efforts, expected.efforts)
+    assert replay.not_seen_live == expected.not_seen_live and not replay.run.notes
+    np.testing.assert_array_equal(replay.run.answered_stamps, expected.run.answered_stamps)
+
+
+def test_a_thinned_controller_state_without_law_state_tells_nothing(tmp_path):
+    bag = rewrite(WALLCLOCK, tmp_path / "bag", drop=(LAW_STATE,), thin=(CONTROLLER_STATE, 20))
+    run = load_recorded_run(bag)
+    assert run.answered_stamps is None
+    [note] = run.notes
+    assert "no /rbfntsm_controller/law_state recorded" in note and "state_publish_rate" in note
 
 
 def test_a_gap_longer_than_the_state_timeout_replays_the_timeout(tmp_path):

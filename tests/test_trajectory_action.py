@@ -139,15 +139,18 @@ def cell(tmp_path_factory) -> Iterator[Cell]:
 
 
 def test_the_paper_goal_ending_at_rest_succeeds_tracking_within_5_cm(cell):
-    start = len(cell.states)
+    start, law_start = len(cell.states), len(cell.law_states)
     handle = cell.send(paper_goal_trajectory())
     assert handle.accepted
     response = cell.result(handle, 30.0)
     assert response.status == GoalStatus.STATUS_SUCCEEDED
     assert response.result.error_code == FollowJointTrajectory.Result.SUCCESSFUL
     errors = cell.errors_since(start)
-    # most of the 1100 states of the run (a busy machine drops some: depth-1 queues)
-    assert len(errors) > 800 and np.abs(errors).max() < 0.05
+    # a law state for most of the 1100 steps of the run (a busy machine drops some
+    # states: depth-1 queues), a controller state for most of every other one
+    # (state_publish_rate 50 Hz of 100 Hz)
+    assert len(cell.law_states) - law_start > 800
+    assert len(errors) > 400 and np.abs(errors).max() < 0.05
     # feedback at action_monitor_rate (20 Hz) over 11 s: desired, actual, error
     assert len(cell.feedback) > 50
     last = cell.feedback[-1].feedback

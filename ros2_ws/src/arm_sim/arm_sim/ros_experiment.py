@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import IO, Any, NamedTuple
 
 import rclpy
-from control_msgs.msg import JointTrajectoryControllerState
+from rbfntsm_msgs.msg import LawState
 from rbfntsm_msgs.msg import TrajectoryStatus as TrajectoryStatusMsg
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
@@ -40,6 +40,7 @@ from rbfntsm_controller.errors import RbfntsmError
 from rbfntsm_controller.laws import Requirement, laws_requiring
 from rbfntsm_controller.names import (
     CLOCK_TOPIC,
+    CONTROLLER_LAW_STATE_TOPIC,
     CONTROLLER_LOOP_NODE,
     CONTROLLER_NODE,
     CONTROLLER_STATE_TOPIC,
@@ -156,14 +157,14 @@ class Monitor(Node):
         self.steps = 0
         self.last_stamp: float | None = None
         self.first_step_at: float | None = None
-        """time.monotonic() when the first controller state arrived (the loop's start)."""
+        """time.monotonic() when the first law state arrived (the loop's start)."""
         self.last_step_at: float | None = None
         self._status_sub = self.create_subscription(
             TrajectoryStatusMsg, CONTROLLER_STATUS_TOPIC, self._on_status, reliable)
-        # Raw: one controller state a control step (1 kHz on the Panda) is counted from
-        # its CDR bytes; deserialising it (four trajectory points) cost this process,
-        # on the cores the loop runs on, ~10x more.
-        self.create_subscription(JointTrajectoryControllerState, CONTROLLER_STATE_TOPIC,
+        # The law state: one a control step, whatever state_publish_rate does to the
+        # controller state. Raw: counted from its CDR bytes (1 kHz on the Panda);
+        # deserialising it cost this process, on the cores the loop runs on, ~10x more.
+        self.create_subscription(LawState, CONTROLLER_LAW_STATE_TOPIC,
                                  self._on_state, reliable, raw=True)
 
     def _on_status(self, msg: TrajectoryStatusMsg) -> None:
@@ -324,8 +325,10 @@ class LawRun:
     def _drive(self, executor: Executor, monitor: Monitor, params_file: Path) -> int:
         sim = f"use_sim_time:={'true' if self.lockstep else 'false'}"
         started = time.monotonic()
+        # a controller state every step: the run's criteria (analysis.bag_runs) are the
+        # offline loop's, sample by sample, on ~/controller_state
         self._start("controller", CONTROLLER_PACKAGE, "controller_node",
-                    f"law:={self.law}", sim)
+                    f"law:={self.law}", "state_publish_rate:=0.0", sim)
         self._start("recorder", CONTROLLER_PACKAGE, "recorder_node",
                     f"output:={self.bag}", f"storage:={self.settings.storage}",
                     f"custom_data_file:={params_file}",

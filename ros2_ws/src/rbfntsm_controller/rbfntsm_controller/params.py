@@ -146,6 +146,11 @@ NODE_SPECS: tuple[ParameterSpec, ...] = (
     ParameterSpec("autostart", "bool", True,
                   "configure and activate at start-up (false: wait for the lifecycle "
                   "transitions, as a ros2_control controller spawned inactive)", read_only=True),
+    ParameterSpec("state_publish_rate", "double", 50.0,
+                  "rate of ~/controller_state, on the joint states' stamps "
+                  "(joint_trajectory_controller's name and default); 0, or at least the "
+                  "joint-state rate 1/period: every control step. ~/law_state is published "
+                  "every step", unit="Hz", ge=0, read_only=True),
     ParameterSpec("diagnostics_period", "double", 1.0,
                   "period of the controller's /diagnostics status", unit="s", gt=0,
                   read_only=True),

@@ -1,8 +1,10 @@
 """A recorded ROS run -> :class:`~rbfntsm_controller.analysis.runs.Run`.
 
-The controller publishes one ``~/controller_state`` per control step
-(``control_msgs/msg/JointTrajectoryControllerState``); a bag of that topic holds
-everything the criteria need: the step's stamp, the reference, the error and the
+The controller publishes ``~/controller_state``
+(``control_msgs/msg/JointTrajectoryControllerState``) at ``state_publish_rate``:
+every control step with 0, as ``rbfntsm-run`` sets it (at JTC's default 50 Hz, a Run
+has a sample per published state only); a bag of that topic holds everything the
+criteria need: the step's stamp, the reference, the error and the
 effort. So the Run of a bag has one sample per control step, timed by the
 joint-state stamps the controller saw, exactly as ``run_offline`` times its samples:
 

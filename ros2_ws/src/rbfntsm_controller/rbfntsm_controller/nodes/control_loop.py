@@ -41,7 +41,7 @@ from std_msgs.msg import Float64MultiArray
 from ..core import CoreOutput
 from ..execution import GoalEvent
 from ..session import ControllerSession, StepKind, reason_kind
-from .controller_messages import ControllerStateMessages
+from .controller_messages import ControllerStateMessages, StatePublishRate
 
 STATE_CHECK_PERIOD_S = 0.02
 """How often the state timeout and the job queue are checked (steady clock), s."""
@@ -139,6 +139,10 @@ class ControlLoop:
         self._topics = topics
         self._zero = Float64MultiArray(data=[0.0] * session.params.n_joints)
         self._messages = ControllerStateMessages(session.params.joints, session.params.law)
+        # ~/controller_state at JTC's state_publish_rate: its publish and fill were a
+        # sixth of a step (docs/benchmarks.md); ~/law_state stays one per step
+        self._state_rate = StatePublishRate(session.params["state_publish_rate"],
+                                            session.params["period"])
         self.last_output: CoreOutput | None = None
         self.steps = StepTimer()
         self._skip_log = ReasonThrottle(WARN_THROTTLE_S)
@@ -275,11 +279,13 @@ class ControlLoop:
             assert result.effort is not None and result.output is not None, "a COMMAND"
             self._command_pub.publish(self._messages.command_cdr(result.effort))  # serialised
             self.steps.add(time.perf_counter_ns() - received_ns)
-            self._messages.fill(result.output)
+            state_due = self._state_rate.due(result.output.stamp_ns)
+            self._messages.fill(result.output, state=state_due)
             self.last_output = result.output
             # serialised in place (ControllerStateMessages): rclpy's conversion of the
             # objects was the dearest part of the step (docs/benchmarks.md's profile)
-            self._state_pub.publish(self._messages.state_cdr)
+            if state_due:
+                self._state_pub.publish(self._messages.state_cdr)
             self._law_state_pub.publish(self._messages.law_state_cdr)
         elif kind is StepKind.SKIPPED:
             line = self._skip_log.admit(f"joint state skipped: {result.reason}")

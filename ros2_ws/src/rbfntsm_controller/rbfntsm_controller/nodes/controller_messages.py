@@ -4,8 +4,9 @@
   joint_trajectory_controller publishes it: ``reference`` (q_d, dq_d, ddq_d),
   ``feedback`` (q, dq measured), ``error`` (q_d - q, dq_d - dq), ``output.effort``
   (the commanded torque), ``speed_scaling_factor`` 1.0; stamped with the joint
-  state's stamp.
-- ``~/law_state``: ``rbfntsm_msgs/msg/LawState``, the law's internals by name.
+  state's stamp; at ``state_publish_rate`` (:class:`StatePublishRate`).
+- ``~/law_state``: ``rbfntsm_msgs/msg/LawState``, the law's internals by name, one per
+  control step: the record of which states the controller answered (replay reads it).
 - ``~/trajectory_status``: ``rbfntsm_msgs/msg/TrajectoryStatus``, the verdict on each
   trajectory and goal (and each cancel obeyed).
 - FollowJointTrajectory feedback (desired, actual, error).
@@ -188,22 +189,14 @@ class ControllerStateMessages:
         self._command[:] = effort
         return self._command_patch.serialized()
 
-    def fill(self, output: CoreOutput) -> None:
-        """Write one control step into the serialised state and law-state messages."""
-        reference, record = output.reference, output.record
-        state = self._state_patch
+    def fill(self, output: CoreOutput, *, state: bool = True) -> None:
+        """Write one control step into the serialised law-state message and, with
+        ``state``, the controller-state one (:class:`StatePublishRate`: not every step).
+        """
+        record = output.record
         sec, nanosec = ns_to_stamp_fields(output.stamp_ns)
-        state.stamp(sec, nanosec)
-        (reference_position, reference_velocity, reference_acceleration, position, velocity,
-         position_error, velocity_error, effort) = state.arrays
-        reference_position[:] = reference.position
-        reference_velocity[:] = reference.velocity
-        reference_acceleration[:] = reference.acceleration
-        position[:] = output.position
-        velocity[:] = output.velocity
-        position_error[:] = output.error
-        np.subtract(reference.velocity, output.velocity, out=velocity_error)
-        effort[:] = output.effort
+        if state:
+            self._fill_state(output, sec, nanosec)
         law = self._law_patch
         law.stamp(sec, nanosec)
         (error, sliding, switching, tde, norm_1, norm_2, demand, law_effort) = law.arrays
@@ -220,9 +213,24 @@ class ControllerStateMessages:
         law.bools[:] = record.saturated
         self._output = output
 
+    def _fill_state(self, output: CoreOutput, sec: int, nanosec: int) -> None:
+        reference = output.reference
+        state = self._state_patch
+        state.stamp(sec, nanosec)
+        (reference_position, reference_velocity, reference_acceleration, position, velocity,
+         position_error, velocity_error, effort) = state.arrays
+        reference_position[:] = reference.position
+        reference_velocity[:] = reference.velocity
+        reference_acceleration[:] = reference.acceleration
+        position[:] = output.position
+        velocity[:] = output.velocity
+        position_error[:] = output.error
+        np.subtract(reference.velocity, output.velocity, out=velocity_error)
+        effort[:] = output.effort
+
     @property
     def state_cdr(self) -> bytes:
-        """``~/controller_state`` of the last step filled, serialised."""
+        """``~/controller_state`` of the last step filled with ``state``, serialised."""
         return self._state_patch.serialized()
 
     @property
@@ -269,6 +277,35 @@ class ControllerStateMessages:
         feedback.actual = state.feedback
         feedback.error = state.error
         return feedback
+
+
+class StatePublishRate:
+    """When ``~/controller_state`` is due, at ``state_publish_rate``.
+
+    joint_trajectory_controller's rule (a period since the last one published), on the
+    steps' stamps (the controller's clock: sim time too), with half a nominal period of
+    slack so that jittered stamps keep the rate: at 50 Hz on 1 kHz states, every
+    twentieth step. A rate of 0, or one at least the joint-state rate (``1 / period``):
+    every step. A stamp before the last one published (a restarted driver) is due.
+
+    Args:
+        rate: Hz, >= 0.
+        period: the controller's nominal period, s, > 0.
+    """
+
+    def __init__(self, rate: float, period: float) -> None:
+        every_step = rate <= 0 or rate * period >= 1.0
+        self.interval_ns = 0 if every_step else round((1.0 / rate - period / 2) * 1e9)
+        """Least stamp difference between two published states, ns (0: every step)."""
+        self._last_ns: int | None = None
+
+    def due(self, stamp_ns: int) -> bool:
+        """Whether the step stamped ``stamp_ns`` publishes (and so counts as the last)."""
+        last = self._last_ns
+        if last is not None and 0 <= stamp_ns - last < self.interval_ns:
+            return False
+        self._last_ns = stamp_ns
+        return True
 
 
 def status_message(status: TrajectoryStatus, trajectory: JointTrajectoryMsg | None, *,

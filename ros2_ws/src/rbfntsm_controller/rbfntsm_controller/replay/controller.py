@@ -18,9 +18,9 @@ Pairing the computed commands with the recorded ones
       here as live;
     - a state the live controller never answered (its depth-1 queue dropped it, or it
       arrived before the subscription matched) but the recorder has: when the bag has
-      ``~/controller_state`` (one per answered state, with its stamp), such a state is
-      not fed, unless the session would fault on it (a fault publishes no controller
-      state);
+      ``~/law_state`` (one per answered state, with its stamp; in older bags
+      ``~/controller_state``, then published every step too), such a state is not fed,
+      unless the session would fault on it (a fault publishes no law state);
     - when the bag's timestamps are on the wall clock, a gap longer than
       ``state_timeout`` between the last answered state and the next state fed replays
       the timeout (zero effort, reset), as the node's 20 ms steady timer would have

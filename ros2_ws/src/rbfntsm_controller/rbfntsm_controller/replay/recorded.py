@@ -27,8 +27,10 @@ the recorded commands
     publisher, reliable: the order it published them).
 
 the states the live controller answered
-    the ``header.stamp`` of each ``~/controller_state`` (one per answered state), if
-    recorded.
+    the ``header.stamp`` of each ``~/law_state`` (one per answered state), if recorded;
+    else of each ``~/controller_state``, which controllers before ``state_publish_rate``
+    published every step too (a bag of a controller that published it at a lower rate,
+    without ``~/law_state``, cannot tell: a note says so, and every state is fed).
 """
 
 from __future__ import annotations
@@ -53,6 +55,7 @@ from ..names import (
     KEY_CONTROLLER_PARAMS,
     KEY_TIMESTAMP_SOURCE,
     KEY_USE_SIM_TIME,
+    LAW_STATE,
     PARAMETERS,
     TRAJECTORY,
     TRAJECTORY_STATUS,
@@ -103,6 +106,7 @@ class ControllerTopics(NamedTuple):
     status: str
     controller_state: str
     parameters: str
+    law_state: str
 
     @classmethod
     def of(cls, controller: str, params: ControllerParams | None = None) -> ControllerTopics:
@@ -112,7 +116,8 @@ class ControllerTopics(NamedTuple):
         return cls(values.get("joint_states_topic", JOINT_STATES_TOPIC),
                    values.get("command_topic", COMMAND_TOPIC),
                    *(node_topic(node, topic)
-                     for topic in (TRAJECTORY, TRAJECTORY_STATUS, CONTROLLER_STATE, PARAMETERS)))
+                     for topic in (TRAJECTORY, TRAJECTORY_STATUS, CONTROLLER_STATE, PARAMETERS,
+                                   LAW_STATE)))
 
 
 class RecordedRun(NamedTuple):
@@ -127,14 +132,15 @@ class RecordedRun(NamedTuple):
     commands: tuple[RecordedCommand, ...]
     answered_stamps: np.ndarray | None
     """Sorted stamps (ns) of the states the live controller answered; None if the bag
-    has no controller state messages. From float seconds: within about 1 us of the stamp."""
+    cannot tell (no law state or controller state messages, or controller states at a
+    lower rate than the steps). Within about 1 us of the stamp (:func:`answered_live`)."""
     wall_clock_timestamps: bool
     """Bag timestamps run at the rate of the controller's steady clock (system time),
     so a gap between two states is the gap the controller's state timeout saw."""
     notes: tuple[str, ...]
     cut_short: bool = False
     """The recording was not closed (its recorder killed): it ends wherever the last
-    write to disk did, possibly between a state's command and its controller state."""
+    write to disk did, possibly between a state's command and its law state."""
 
     @property
     def state_count(self) -> int:
@@ -197,7 +203,7 @@ def load_recorded_run(path: str | os.PathLike[str], *, params: ControllerParams 
                      f"receive time on {topics.trajectory}")
     if not any(item.kind is InputKind.STATE for item in inputs):
         raise BagError(f"bag {path} has a {topics.joint_states} topic but no messages on it")
-    stamps = _answered_stamps(m for m in messages if m.topic == topics.controller_state)
+    stamps = _answered(messages, topics, len(commands), notes)
     # empty: not recorded (or none arrived), nothing to tell by
     answered = stamps if stamps.size else None
     return RecordedRun(path, params, params_source, topics, tuple(inputs), tuple(commands),
@@ -231,6 +237,24 @@ def _stored_params(path: Path, messages: list[str], custom: dict[str, str],
     raise BagError(f"bag {path} stores no controller parameters (no {topics.parameters} "
                    f"messages, no '{KEY_CONTROLLER_PARAMS}' custom data): give them with "
                    "--config FILE")
+
+
+def _answered(messages: list[BagMessage], topics: ControllerTopics, commands: int,
+              notes: list[str]) -> np.ndarray:
+    """The stamps of the answered states (see the module docstring), sorted, ns."""
+    law_states = [m for m in messages if m.topic == topics.law_state]
+    if law_states:
+        return _answered_stamps(law_states)
+    stamps = _answered_stamps(m for m in messages if m.topic == topics.controller_state)
+    # one controller state per answered state gives about one per command (a few
+    # commands are zeros of faults and stops); state_publish_rate's 50 Hz of a 1 kHz run
+    # gives a twentieth
+    if stamps.size and 2 * stamps.size < commands:
+        notes.append(f"no {topics.law_state} recorded, and {stamps.size} "
+                     f"{topics.controller_state} for {commands} commands (published at "
+                     "state_publish_rate): every state fed, as if the live controller saw each")
+        return stamps[:0]
+    return stamps
 
 
 def _answered_stamps(messages: Iterable[BagMessage]) -> np.ndarray:
