@@ -117,6 +117,25 @@ def ab_rbfntsmstw(n: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
     return times[0] * 1e-3, times[1] * 1e-3
 
 
+def ab_checks(n: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per-step times, us, of rbfntsmstw's ``step`` (input checks) and ``step_checked``
+    (the core's path: no checks), taken alternately, on two laws fed the same inputs.
+    """
+    params = parameters(n, "rbfntsmstw")
+    laws = [ControllerCore(params).law, ControllerCore(params).law]
+    steps_of = [laws[0].step, laws[1].step_checked]
+    inputs = np.random.default_rng(0).normal(scale=0.1, size=(steps, 5, n))
+    clock = time.perf_counter_ns
+    times = np.empty((2, steps))
+    for k in range(steps):
+        q, dq, q_d, dq_d, ddq_d = (np.ascontiguousarray(row) for row in inputs[k])
+        for j in (0, 1) if k % 2 else (1, 0):
+            start = clock()
+            steps_of[j](q, dq, q_d, dq_d, ddq_d, 0.01)
+            times[j, k] = clock() - start
+    return times[0] * 1e-3, times[1] * 1e-3
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--steps", type=int, default=5000)
@@ -143,6 +162,15 @@ def main() -> None:
                   f"/{np.percentile(fused, 99):>6.1f}"
                   f"   unfused {np.median(unfused):>6.1f} /{np.percentile(unfused, 99):>6.1f}"
                   f"   ratio {np.median(fused) / np.median(unfused):.2f}")
+        if hasattr(ControllerCore(parameters(2, "rbfntsmstw")).law, "step_checked"):
+            print("\nrbfntsmstw law.step (input checks) and law.step_checked (the core's "
+                  "path, issue 11) alternately; us, median / p99")
+            for n in (2, 6, 7):
+                checking, checked = ab_checks(n, args.steps)
+                print(f"{'':<22} {n:>2} step {np.median(checking):>6.1f} "
+                      f"/{np.percentile(checking, 99):>6.1f}   step_checked "
+                      f"{np.median(checked):>6.1f} /{np.percentile(checked, 99):>6.1f}"
+                      f"   ratio {np.median(checked) / np.median(checking):.2f}")
     if args.no_offline:
         return
     experiment = load_experiment(CONFIG)
