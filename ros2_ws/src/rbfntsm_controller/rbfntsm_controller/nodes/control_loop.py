@@ -136,6 +136,9 @@ class ControlLoop:
                          use_global_arguments=False, start_parameter_services=False,
                          parameter_overrides=[Parameter("use_sim_time", value=use_sim_time)])
         self._logger = self.node.get_logger()
+        # rclpy's Clock.now() reads this handle and wraps the ns in a Time (3.5 us of
+        # its 4.6); the loop reads the handle as now() does and keeps the ns
+        self._clock_handle = self.node.get_clock().handle
         self._topics = topics
         self._zero = Float64MultiArray(data=[0.0] * session.params.n_joints)
         self._messages = ControllerStateMessages(session.params.joints, session.params.law)
@@ -272,8 +275,9 @@ class ControlLoop:
             self._run_jobs()
         if not self.active:
             return
-        result = self.session.on_joint_state(msg, time.monotonic_ns(),
-                                             now_ns=self.node.get_clock().now().nanoseconds)
+        with self._clock_handle:  # the node's clock (ROS time: sim time too), as now()
+            now_ns = self._clock_handle.get_now().nanoseconds
+        result = self.session.on_joint_state(msg, time.monotonic_ns(), now_ns=now_ns)
         kind = result.kind
         if kind is StepKind.COMMAND:
             assert result.effort is not None and result.output is not None, "a COMMAND"
