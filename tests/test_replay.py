@@ -60,6 +60,18 @@ def test_golden_bag_replays_to_zero_deviation(bag):
         assert replay.not_seen_live > 0
 
 
+@pytest.mark.parametrize("bag", GOLDEN_BAGS[:2], ids=lambda path: path.name)
+def test_replay_feeds_the_recorded_bytes_of_each_joint_state(bag):
+    """The node reads its joint states raw: so does the replay (the golden bags replay
+    to zero through that reader)."""
+    run = load_recorded_run(bag)
+    states = [item for item in run.inputs if item.kind is recorded.InputKind.STATE]
+    assert states and all(isinstance(item.raw, bytes) for item in states)
+    assert len(list(read_bag(bag, ["/joint_states"]))) == len(states)
+    first = jazzy_typestore().deserialize_cdr(states[0].raw, "sensor_msgs/msg/JointState")
+    assert first.header.stamp == states[0].message.header.stamp
+
+
 def test_golden_bags_cover_every_ros_law_and_the_ur5_and_are_small():
     names = {bag.name for bag in GOLDEN_BAGS}
     # ctc needs the robot model, which the controller node does not have: no ROS run

@@ -2,7 +2,8 @@
 
 The recorded inputs go, in recorded order, through a new
 :class:`~rbfntsm_controller.session.ControllerSession`, the class the node's
-callbacks call, so the replay takes the node's code path: the same reader, core,
+callbacks call, so the replay takes the node's code path: the same reader (joint
+states as their recorded CDR bytes, as the node's raw subscription takes them), core,
 law, trajectory acceptance, fault and timeout handling.
 
 Pairing the computed commands with the recorded ones
@@ -120,7 +121,10 @@ def replay_controller(run: RecordedRun, *, tolerance: float = 0.0,
             candidate = copy.deepcopy(session)  # a probe: did the live controller see it?
         timed_out = (run.wall_clock_timestamps
                      and candidate.check_state_timeout(item.timestamp_ns) is not None)
-        result = candidate.on_joint_state(item.message, item.timestamp_ns)
+        # the recorded bytes, as the node's raw subscription read them (same values as
+        # the decoded message: tests/test_joint_state_cdr.py)
+        result = candidate.on_joint_state(item.message if item.raw is None else item.raw,
+                                          item.timestamp_ns)
         if result.kind is StepKind.COMMAND and candidate is not session:
             # it would have been answered: the live controller never saw it (nor, then,
             # the gap before it: a stopped controller times nothing out)

@@ -44,7 +44,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ..bags import BagMessage, bag_info, read_bag
+from ..bags import BagMessage, bag_info, read_bag, read_bag_raw
 from ..conversions import stamp_to_ns
 from ..errors import BagError, ParameterError
 from ..names import (
@@ -87,6 +87,9 @@ class RecordedInput(NamedTuple):
     """A FollowJointTrajectory goal's (and a cancel's) id; None for a topic trajectory."""
     goal: Any = None
     """A goal's tolerances as the controller took them (fields by name), or None."""
+    raw: bytes | None = None
+    """A joint state's CDR bytes as recorded: what the controller's raw subscription
+    read (replay feeds these, through the same reader), or None."""
 
 
 class RecordedCommand(NamedTuple):
@@ -180,9 +183,11 @@ def load_recorded_run(path: str | os.PathLike[str], *, params: ControllerParams 
     notes: list[str] = [] if info.recovery is None else [info.recovery.describe()]
     decisions: list[tuple[int, RecordedInput]] = []
     parameter_count = 0
+    raw_states = iter(_raw_states(path, messages, topics.joint_states))
     for topic, timestamp, msg in messages:
         if topic == topics.joint_states:
-            inputs.append(RecordedInput(InputKind.STATE, timestamp, msg))
+            inputs.append(RecordedInput(InputKind.STATE, timestamp, msg,
+                                        raw=next(raw_states, None)))
         elif topic == topics.commands:
             commands.append(RecordedCommand(timestamp, np.asarray(msg.data, dtype=float)))
         elif topic == topics.status:
@@ -213,6 +218,17 @@ def load_recorded_run(path: str | os.PathLike[str], *, params: ControllerParams 
 
 def _read(path: Path, available: dict[str, str], topics: ControllerTopics) -> list[BagMessage]:
     return list(read_bag(path, [topic for topic in topics if topic in available]))
+
+
+def _raw_states(path: Path, messages: list[BagMessage], topic: str) -> list[bytes]:
+    """The CDR bytes of the joint states among ``messages``, in their order; [] if the
+    bag's raw order is not theirs (then the decoded messages are fed).
+    """
+    states = [m.timestamp_ns for m in messages if m.topic == topic]
+    raw = list(read_bag_raw(path, [topic]))
+    if [m.timestamp_ns for m in raw] != states:
+        return []
+    return [bytes(m.data) for m in raw]
 
 
 def _custom_params(custom: dict[str, str]) -> ControllerParams | None:
