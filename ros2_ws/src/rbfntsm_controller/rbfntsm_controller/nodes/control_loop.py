@@ -41,7 +41,7 @@ from std_msgs.msg import Float64MultiArray
 from ..core import CoreOutput
 from ..execution import GoalEvent
 from ..session import ControllerSession, StepKind, reason_kind
-from .controller_messages import ControllerStateMessages
+from .controller_messages import ControllerStateMessages, StatePublishRate
 
 STATE_CHECK_PERIOD_S = 0.02
 """How often the state timeout and the job queue are checked (steady clock), s."""
@@ -136,9 +136,16 @@ class ControlLoop:
                          use_global_arguments=False, start_parameter_services=False,
                          parameter_overrides=[Parameter("use_sim_time", value=use_sim_time)])
         self._logger = self.node.get_logger()
+        # rclpy's Clock.now() reads this handle and wraps the ns in a Time (3.5 us of
+        # its 4.6); the loop reads the handle as now() does and keeps the ns
+        self._clock_handle = self.node.get_clock().handle
         self._topics = topics
         self._zero = Float64MultiArray(data=[0.0] * session.params.n_joints)
         self._messages = ControllerStateMessages(session.params.joints, session.params.law)
+        # ~/controller_state at JTC's state_publish_rate: its publish and fill were a
+        # sixth of a step (docs/benchmarks.md); ~/law_state stays one per step
+        self._state_rate = StatePublishRate(session.params["state_publish_rate"],
+                                            session.params["period"])
         self.last_output: CoreOutput | None = None
         self.steps = StepTimer()
         self._skip_log = ReasonThrottle(WARN_THROTTLE_S)
@@ -148,8 +155,10 @@ class ControlLoop:
             JointTrajectoryControllerState, topics["controller_state"], OUTPUT_QOS)
         self._law_state_pub = self.node.create_publisher(LawState, topics["law_state"],
                                                          OUTPUT_QOS)
+        # Raw: the session reads the CDR bytes (joint_state_cdr); rclpy's deserialisation
+        # into a JointState object cost more than the rest of reading it
         self.node.create_subscription(JointState, topics["joint_states"], self._on_joint_state,
-                                      JOINT_STATE_QOS)
+                                      JOINT_STATE_QOS, raw=True)
         # Steady clock: feedback loss must be noticed even when sim time stops with it.
         self.node.create_timer(STATE_CHECK_PERIOD_S, self._on_timer,
                                clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -260,24 +269,27 @@ class ControlLoop:
             f"trajectory; waiting for joint states")
         self._forward_events()
 
-    def _on_joint_state(self, msg: JointState) -> None:
+    def _on_joint_state(self, msg: bytes | JointState) -> None:
         received_ns = time.perf_counter_ns()
         if not self._jobs.empty():
             self._run_jobs()
         if not self.active:
             return
-        result = self.session.on_joint_state(msg, time.monotonic_ns(),
-                                             now_ns=self.node.get_clock().now().nanoseconds)
+        with self._clock_handle:  # the node's clock (ROS time: sim time too), as now()
+            now_ns = self._clock_handle.get_now().nanoseconds
+        result = self.session.on_joint_state(msg, time.monotonic_ns(), now_ns=now_ns)
         kind = result.kind
         if kind is StepKind.COMMAND:
             assert result.effort is not None and result.output is not None, "a COMMAND"
             self._command_pub.publish(self._messages.command_cdr(result.effort))  # serialised
             self.steps.add(time.perf_counter_ns() - received_ns)
-            self._messages.fill(result.output)
+            state_due = self._state_rate.due(result.output.stamp_ns)
+            self._messages.fill(result.output, state=state_due)
             self.last_output = result.output
             # serialised in place (ControllerStateMessages): rclpy's conversion of the
             # objects was the dearest part of the step (docs/benchmarks.md's profile)
-            self._state_pub.publish(self._messages.state_cdr)
+            if state_due:
+                self._state_pub.publish(self._messages.state_cdr)
             self._law_state_pub.publish(self._messages.law_state_cdr)
         elif kind is StepKind.SKIPPED:
             line = self._skip_log.admit(f"joint state skipped: {result.reason}")

@@ -27,8 +27,10 @@ the recorded commands
     publisher, reliable: the order it published them).
 
 the states the live controller answered
-    the ``header.stamp`` of each ``~/controller_state`` (one per answered state), if
-    recorded.
+    the ``header.stamp`` of each ``~/law_state`` (one per answered state), if recorded;
+    else of each ``~/controller_state``, which controllers before ``state_publish_rate``
+    published every step too (a bag of a controller that published it at a lower rate,
+    without ``~/law_state``, cannot tell: a note says so, and every state is fed).
 """
 
 from __future__ import annotations
@@ -42,7 +44,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ..bags import BagMessage, bag_info, read_bag
+from ..bags import BagMessage, bag_info, read_bag, read_bag_raw
 from ..conversions import stamp_to_ns
 from ..errors import BagError, ParameterError
 from ..names import (
@@ -53,6 +55,7 @@ from ..names import (
     KEY_CONTROLLER_PARAMS,
     KEY_TIMESTAMP_SOURCE,
     KEY_USE_SIM_TIME,
+    LAW_STATE,
     PARAMETERS,
     TRAJECTORY,
     TRAJECTORY_STATUS,
@@ -84,6 +87,9 @@ class RecordedInput(NamedTuple):
     """A FollowJointTrajectory goal's (and a cancel's) id; None for a topic trajectory."""
     goal: Any = None
     """A goal's tolerances as the controller took them (fields by name), or None."""
+    raw: bytes | None = None
+    """A joint state's CDR bytes as recorded: what the controller's raw subscription
+    read (replay feeds these, through the same reader), or None."""
 
 
 class RecordedCommand(NamedTuple):
@@ -103,6 +109,7 @@ class ControllerTopics(NamedTuple):
     status: str
     controller_state: str
     parameters: str
+    law_state: str
 
     @classmethod
     def of(cls, controller: str, params: ControllerParams | None = None) -> ControllerTopics:
@@ -112,7 +119,8 @@ class ControllerTopics(NamedTuple):
         return cls(values.get("joint_states_topic", JOINT_STATES_TOPIC),
                    values.get("command_topic", COMMAND_TOPIC),
                    *(node_topic(node, topic)
-                     for topic in (TRAJECTORY, TRAJECTORY_STATUS, CONTROLLER_STATE, PARAMETERS)))
+                     for topic in (TRAJECTORY, TRAJECTORY_STATUS, CONTROLLER_STATE, PARAMETERS,
+                                   LAW_STATE)))
 
 
 class RecordedRun(NamedTuple):
@@ -127,14 +135,15 @@ class RecordedRun(NamedTuple):
     commands: tuple[RecordedCommand, ...]
     answered_stamps: np.ndarray | None
     """Sorted stamps (ns) of the states the live controller answered; None if the bag
-    has no controller state messages. From float seconds: within about 1 us of the stamp."""
+    cannot tell (no law state or controller state messages, or controller states at a
+    lower rate than the steps). Within about 1 us of the stamp (:func:`answered_live`)."""
     wall_clock_timestamps: bool
     """Bag timestamps run at the rate of the controller's steady clock (system time),
     so a gap between two states is the gap the controller's state timeout saw."""
     notes: tuple[str, ...]
     cut_short: bool = False
     """The recording was not closed (its recorder killed): it ends wherever the last
-    write to disk did, possibly between a state's command and its controller state."""
+    write to disk did, possibly between a state's command and its law state."""
 
     @property
     def state_count(self) -> int:
@@ -174,9 +183,11 @@ def load_recorded_run(path: str | os.PathLike[str], *, params: ControllerParams 
     notes: list[str] = [] if info.recovery is None else [info.recovery.describe()]
     decisions: list[tuple[int, RecordedInput]] = []
     parameter_count = 0
+    raw_states = iter(_raw_states(path, messages, topics.joint_states))
     for topic, timestamp, msg in messages:
         if topic == topics.joint_states:
-            inputs.append(RecordedInput(InputKind.STATE, timestamp, msg))
+            inputs.append(RecordedInput(InputKind.STATE, timestamp, msg,
+                                        raw=next(raw_states, None)))
         elif topic == topics.commands:
             commands.append(RecordedCommand(timestamp, np.asarray(msg.data, dtype=float)))
         elif topic == topics.status:
@@ -197,7 +208,7 @@ def load_recorded_run(path: str | os.PathLike[str], *, params: ControllerParams 
                      f"receive time on {topics.trajectory}")
     if not any(item.kind is InputKind.STATE for item in inputs):
         raise BagError(f"bag {path} has a {topics.joint_states} topic but no messages on it")
-    stamps = _answered_stamps(m for m in messages if m.topic == topics.controller_state)
+    stamps = _answered(messages, topics, len(commands), notes)
     # empty: not recorded (or none arrived), nothing to tell by
     answered = stamps if stamps.size else None
     return RecordedRun(path, params, params_source, topics, tuple(inputs), tuple(commands),
@@ -207,6 +218,17 @@ def load_recorded_run(path: str | os.PathLike[str], *, params: ControllerParams 
 
 def _read(path: Path, available: dict[str, str], topics: ControllerTopics) -> list[BagMessage]:
     return list(read_bag(path, [topic for topic in topics if topic in available]))
+
+
+def _raw_states(path: Path, messages: list[BagMessage], topic: str) -> list[bytes]:
+    """The CDR bytes of the joint states among ``messages``, in their order; [] if the
+    bag's raw order is not theirs (then the decoded messages are fed).
+    """
+    states = [m.timestamp_ns for m in messages if m.topic == topic]
+    raw = list(read_bag_raw(path, [topic]))
+    if [m.timestamp_ns for m in raw] != states:
+        return []
+    return [bytes(m.data) for m in raw]
 
 
 def _custom_params(custom: dict[str, str]) -> ControllerParams | None:
@@ -231,6 +253,24 @@ def _stored_params(path: Path, messages: list[str], custom: dict[str, str],
     raise BagError(f"bag {path} stores no controller parameters (no {topics.parameters} "
                    f"messages, no '{KEY_CONTROLLER_PARAMS}' custom data): give them with "
                    "--config FILE")
+
+
+def _answered(messages: list[BagMessage], topics: ControllerTopics, commands: int,
+              notes: list[str]) -> np.ndarray:
+    """The stamps of the answered states (see the module docstring), sorted, ns."""
+    law_states = [m for m in messages if m.topic == topics.law_state]
+    if law_states:
+        return _answered_stamps(law_states)
+    stamps = _answered_stamps(m for m in messages if m.topic == topics.controller_state)
+    # one controller state per answered state gives about one per command (a few
+    # commands are zeros of faults and stops); state_publish_rate's 50 Hz of a 1 kHz run
+    # gives a twentieth
+    if stamps.size and 2 * stamps.size < commands:
+        notes.append(f"no {topics.law_state} recorded, and {stamps.size} "
+                     f"{topics.controller_state} for {commands} commands (published at "
+                     "state_publish_rate): every state fed, as if the live controller saw each")
+        return stamps[:0]
+    return stamps
 
 
 def _answered_stamps(messages: Iterable[BagMessage]) -> np.ndarray:
