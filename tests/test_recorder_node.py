@@ -12,6 +12,7 @@ from __future__ import annotations
 import signal
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -89,19 +90,33 @@ def warm_up(*sends) -> None:
     not mean the subscription matched the publisher: discovery is not symmetric, and a
     volatile reader that matches a moment later misses what came before (seen on a
     loaded machine: the first message). Once a message is acknowledged the reader knows
-    the writer, so what follows is all recorded. Warm-ups come before ``t0``; counts
-    are of messages received after it (:func:`counts_since`).
+    the writer, so what follows is all recorded. Warm-ups are told apart by their content
+    (:func:`is_warm_up`), not by when they were received: acknowledged is not yet
+    written, and the recorder's receipt stamp of a warm-up can come after the test's
+    clock reading that follows it (seen: 51 of 50 joint states).
     """
     for publisher, message in sends:
         publisher.publish(message)
     all_acked(*(publisher for publisher, _ in sends))
 
 
-def counts_since(bag: Path, t0: int) -> dict[str, int]:
-    """Messages per topic (every topic of the bag) received at or after ``t0``, ns."""
+WARM_UP_COMMAND = [-1.0, -1.0]
+
+
+def is_warm_up(msg: Any) -> bool:
+    """Whether ``msg`` (read from a bag) is one of :func:`warm_up`'s messages."""
+    if hasattr(msg, "velocity"):
+        return list(msg.velocity) == [1.0, -1.0]  # joint_state(-1)
+    if hasattr(msg, "data"):
+        return list(msg.data) == WARM_UP_COMMAND
+    return list(getattr(msg, "joint_names", [])) == ["warm-up"]
+
+
+def counts_after_warm_up(bag: Path) -> dict[str, int]:
+    """Messages per topic (every topic of the bag) that are not warm-ups."""
     counts = dict.fromkeys(bag_info(bag).topics, 0)
-    for topic, stamp, _ in read_bag(bag):
-        counts[topic] += stamp >= t0
+    for topic, _, msg in read_bag(bag):
+        counts[topic] += not is_warm_up(msg)
     return counts
 
 
@@ -116,9 +131,8 @@ def test_sigint_closes_a_complete_mcap_bag(tmp_path: Path) -> None:
             # standard topics are subscribed at start-up
             for pub in (states, commands, internals):
                 ros.wait_for_subscribers(pub, timeout=20.0)
-            warm_up((states, joint_state(-1)), (commands, array([0.0, 0.0])),
+            warm_up((states, joint_state(-1)), (commands, array(WARM_UP_COMMAND)),
                     (internals, JointTrajectoryControllerState(joint_names=["warm-up"])))
-            t0 = time.time_ns()
             for i in paced(100):
                 states.publish(joint_state(i))
                 internals.publish(JointTrajectoryControllerState(joint_names=[str(i)]))
@@ -134,14 +148,14 @@ def test_sigint_closes_a_complete_mcap_bag(tmp_path: Path) -> None:
     bag = tmp_path / "bag"
     info = bag_info(bag)
     assert (info.storage, info.version) == ("mcap", 9)
-    assert counts_since(bag, t0) == {"/joint_states": 100, "/effort_controller/commands": 10,
+    assert counts_after_warm_up(bag) == {"/joint_states": 100, "/effort_controller/commands": 10,
                                      "/rbfntsm_controller/joint_trajectory": 0,
                                      "/rbfntsm_controller/controller_state": 100,
                                      "/rbfntsm_controller/law_state": 0, "/clock": 0}
     assert info.topics["/rbfntsm_controller/controller_state"] == \
         "control_msgs/msg/JointTrajectoryControllerState"
 
-    recorded = [m for m in read_bag(bag, topics=["/joint_states"]) if m.timestamp_ns >= t0]
+    recorded = [m for m in read_bag(bag, topics=["/joint_states"]) if not is_warm_up(m.message)]
     stamps = [m.timestamp_ns for m in recorded]
     # receive time on the node's clock = system time without use_sim_time
     assert stamps == sorted(stamps) and stamps[-1] <= t1
@@ -150,7 +164,7 @@ def test_sigint_closes_a_complete_mcap_bag(tmp_path: Path) -> None:
                                                                    (i % 100) * 10_000_000)
         np.testing.assert_allclose(msg.position, [0.01 * i, -0.01 * i])
     commands_back = [m.message.data for m in read_bag(bag, topics=["/effort_controller/commands"])
-                     if m.timestamp_ns >= t0]
+                     if not is_warm_up(m.message)]
     np.testing.assert_allclose(commands_back[3], [15.0, -15.0])
 
     custom = bag_custom_data(bag)
@@ -169,7 +183,6 @@ def test_sigterm_closes_a_complete_sqlite3_bag(tmp_path: Path) -> None:
             states = ros.publisher(JointState, "/joint_states")
             ros.wait_for_subscribers(states, timeout=20.0)
             warm_up((states, joint_state(-1)))
-            t0 = time.time_ns()
             for i in paced(50):
                 states.publish(joint_state(i))
             all_acked(states)
@@ -181,8 +194,8 @@ def test_sigterm_closes_a_complete_sqlite3_bag(tmp_path: Path) -> None:
     bag = tmp_path / "bag"
     info = bag_info(bag)
     assert (info.storage, info.version) == ("sqlite3", 9)
-    assert counts_since(bag, t0) == {"/joint_states": 50, "/effort_controller/commands": 0}
-    assert [m.message.velocity[1] for m in read_bag(bag) if m.timestamp_ns >= t0] == \
+    assert counts_after_warm_up(bag) == {"/joint_states": 50, "/effort_controller/commands": 0}
+    assert [m.message.velocity[1] for m in read_bag(bag) if not is_warm_up(m.message)] == \
         [float(i) for i in range(50)]
     assert bag_custom_data(bag)["timestamp_source"] == "system"
 
