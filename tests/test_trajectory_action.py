@@ -119,6 +119,19 @@ class Cell:
     def last_state(self) -> JointTrajectoryControllerState:
         return self.states.messages[-1]
 
+    def wait_at_rest(self) -> JointTrajectoryControllerState:
+        """The latest state once the arm has been still for the last 10 states. The cell
+        is shared: the previous test's last goal (0.93 rad in 0.5 s) trips the wind-up
+        watch, and the arm coasts at zero effort until a new trajectory; one slow sample
+        is only a turning point.
+        """
+        def at_rest() -> JointTrajectoryControllerState | None:
+            recent = self.states.messages[-10:]
+            still = len(recent) == 10 and all(
+                np.abs(state.feedback.velocities).max() < 0.01 for state in recent)
+            return recent[-1] if still else None
+        return wait_for(at_rest, 15.0, message="the arm at rest")
+
 
 @pytest.fixture(scope="module")
 def cell(tmp_path_factory) -> Iterator[Cell]:
@@ -200,7 +213,7 @@ def test_old_header_timestamp_and_a_nonzero_end_velocity_are_rejected(cell):
 
 
 def test_cancel_holds_and_a_topic_trajectory_preempts_a_goal(cell):
-    here = np.array(cell.last_state().feedback.positions)
+    here = np.array(cell.wait_at_rest().feedback.positions)
     handle = cell.send(trajectory([(3.0, (here + np.array([0.2, 0.2])).tolist())]))
     wait_for(lambda: len(cell.feedback) > 3, 5.0)
     cancel = cell.ros.in_spin_thread(handle.cancel_goal_async)
