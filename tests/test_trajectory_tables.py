@@ -140,3 +140,15 @@ def test_a_message_whose_points_differ_keeps_them_one_by_one():
     assert isinstance(trajectory.points, tuple) and len(trajectory.points) == 3
     with pytest.raises(TrajectoryError, match="point 2: positions has 3 values for 2 joints"):
         accept_trajectory(trajectory, ("a", "b"), S)
+
+
+def test_point_times_past_int64_nanoseconds_are_rounded_as_python_does():
+    # time_from_start is an int32 of seconds on the wire, but a trajectory built in
+    # Python (a file, a test) may say anything finite: 1e10 s is 1e19 ns, past int64
+    points = [TrajectoryPoint(1.0, np.zeros(3)), TrajectoryPoint(1e10, np.ones(3))]
+    start_ns = 5 * S
+    for trajectory in (JointTrajectory(JOINTS, tuple(points), start_ns),
+                       JointTrajectory(JOINTS, as_table(points), start_ns)):
+        accepted = accept_trajectory(trajectory, JOINTS, S)
+        assert trajectory_segments(accepted).point_ns == (
+            start_ns + S, start_ns + round(1e10 * 1e9))
