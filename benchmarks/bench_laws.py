@@ -136,6 +136,16 @@ def ab_checks(n: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
     return times[0] * 1e-3, times[1] * 1e-3
 
 
+def print_ab(n: int, first: tuple[str, np.ndarray], second: tuple[str, np.ndarray], *,
+             ratio: tuple[np.ndarray, np.ndarray]) -> None:
+    """One row of an alternating comparison: each side's median / p99, and the ratio of
+    the medians of ``ratio`` (numerator, denominator), us.
+    """
+    sides = "   ".join(f"{label} {np.median(times):>6.1f} /{np.percentile(times, 99):>6.1f}"
+                       for label, times in (first, second))
+    print(f"{'':<22} {n:>2} {sides}   ratio {np.median(ratio[0]) / np.median(ratio[1]):.2f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--steps", type=int, default=5000)
@@ -158,19 +168,14 @@ def main() -> None:
               "step by step; us, median / p99")
         for n in (2, 6, 7):
             fused, unfused = ab_rbfntsmstw(n, args.steps)
-            print(f"{'':<22} {n:>2} fused {np.median(fused):>6.1f} "
-                  f"/{np.percentile(fused, 99):>6.1f}"
-                  f"   unfused {np.median(unfused):>6.1f} /{np.percentile(unfused, 99):>6.1f}"
-                  f"   ratio {np.median(fused) / np.median(unfused):.2f}")
+            print_ab(n, ("fused", fused), ("unfused", unfused), ratio=(fused, unfused))
         if hasattr(ControllerCore(parameters(2, "rbfntsmstw")).law, "step_checked"):
             print("\nrbfntsmstw law.step (input checks) and law.step_checked (the core's "
                   "path, issue 11) alternately; us, median / p99")
             for n in (2, 6, 7):
                 checking, checked = ab_checks(n, args.steps)
-                print(f"{'':<22} {n:>2} step {np.median(checking):>6.1f} "
-                      f"/{np.percentile(checking, 99):>6.1f}   step_checked "
-                      f"{np.median(checked):>6.1f} /{np.percentile(checked, 99):>6.1f}"
-                      f"   ratio {np.median(checked) / np.median(checking):.2f}")
+                print_ab(n, ("step", checking), ("step_checked", checked),
+                         ratio=(checked, checking))
     if args.no_offline:
         return
     experiment = load_experiment(CONFIG)

@@ -125,7 +125,11 @@ class ReceivedTrajectory:
         return self.stamp[0] * 1_000_000_000 + self.stamp[1]
 
 
-class _Reader:
+class CdrReader:
+    """Reads CDR fields in order from a payload (the bytes after the 4-byte header);
+    InputError past its end.
+    """
+
     def __init__(self, payload: memoryview, order: str) -> None:
         self._payload = payload
         self._order = order
@@ -141,12 +145,15 @@ class _Reader:
         return int(value)
 
     def uint32(self) -> int:
+        """The next uint32 (4-aligned)."""
         return self._unpack("I", 4)
 
     def int32(self) -> int:
+        """The next int32 (4-aligned)."""
         return self._unpack("i", 4)
 
     def string(self) -> str:
+        """The next string, decoded (UTF-8)."""
         length = self.uint32()
         end = self.offset + length
         if length == 0 or end > len(self._payload):
@@ -157,6 +164,14 @@ class _Reader:
             raise InputError("a JointTrajectory string is not UTF-8") from None
         self.offset = end
         return text
+
+    def skip_string(self) -> int:
+        """Skip one string without decoding it; its length without the NUL."""
+        length = self.uint32()
+        self.offset += length
+        if self.offset > len(self._payload):
+            raise InputError("truncated JointTrajectory")
+        return max(length - 1, 0)
 
     def counts(self) -> tuple[int, ...]:
         """The counts of the point at the offset (which is then past it)."""
@@ -179,7 +194,7 @@ def decode_trajectory(raw: bytes) -> ReceivedTrajectory | None:
         raise InputError("not a CDR-serialised JointTrajectory")
     order = "<" if raw[1] == 1 else ">"
     payload = memoryview(raw)[CDR_HEADER:]
-    reader = _Reader(payload, order)
+    reader = CdrReader(payload, order)
     stamp = (reader.int32(), reader.uint32())
     frame_id = reader.string()
     names = reader.uint32()

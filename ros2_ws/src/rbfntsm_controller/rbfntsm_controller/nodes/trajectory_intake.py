@@ -21,14 +21,13 @@ The session takes either decoding.
 
 from __future__ import annotations
 
-import struct
 from typing import Any, NamedTuple
 
 from ..bags import jazzy_typestore
 from ..conversions import ns_to_stamp_fields
 from ..errors import InputError
 from ..execution import RESULT_CODES
-from ..trajectory_cdr import ReceivedTrajectory, decode_trajectory, encode_points
+from ..trajectory_cdr import CdrReader, ReceivedTrajectory, decode_trajectory, encode_points
 from ..trajectory_status import TrajectoryStatus
 
 TRAJECTORY_TYPE = "trajectory_msgs/msg/JointTrajectory"
@@ -53,45 +52,18 @@ def trajectory_sizes(raw: bytes, *, max_names: int) -> TrajectorySizes:
     if len(raw) < CDR_HEADER or raw[1] not in (0, 1):
         raise InputError("not a CDR-serialised JointTrajectory")
     order = "<" if raw[1] == 1 else ">"
-    reader = _Reader(raw, order)
-    reader.skip(8)  # header.stamp: int32 sec, uint32 nanosec
-    reader.string()  # header.frame_id
+    reader = CdrReader(memoryview(raw)[CDR_HEADER:], order)
+    reader.offset = 8  # header.stamp: int32 sec, uint32 nanosec
+    reader.skip_string()  # header.frame_id
     names = reader.uint32()
     longest = 0
     if names <= max_names:
         for _ in range(names):
-            longest = max(longest, reader.string())
+            longest = max(longest, reader.skip_string())
         points = reader.uint32()
     else:
         points = 0
     return TrajectorySizes(names, longest, points)
-
-
-class _Reader:
-    def __init__(self, raw: bytes, order: str) -> None:
-        self._raw = raw
-        self._order = order
-        self._offset = CDR_HEADER
-
-    def skip(self, size: int) -> None:
-        self._offset += size
-
-    def uint32(self) -> int:
-        self._offset += -(self._offset - CDR_HEADER) % 4  # CDR aligns to the size
-        end = self._offset + 4
-        if end > len(self._raw):
-            raise InputError("truncated JointTrajectory")
-        (value,) = struct.unpack_from(self._order + "I", self._raw, self._offset)
-        self._offset = end
-        return int(value)
-
-    def string(self) -> int:
-        """Skip one string; its length without the NUL."""
-        length = self.uint32()
-        self._offset += length
-        if self._offset > len(self._raw):
-            raise InputError("truncated JointTrajectory")
-        return max(length - 1, 0)
 
 
 class TrajectoryCodec:
