@@ -2,6 +2,7 @@
 
     source scripts/env.sh
     python benchmarks/round_trip.py [--steps 3000] [--rounds 3] [--config FILE] [--law LAW]
+        [--thread-priority 50]
 
 A lockstep ping-pong: this process publishes one ``sensor_msgs/JointState`` on
 ``/joint_states``, waits for the ``std_msgs/Float64MultiArray`` on
@@ -13,6 +14,9 @@ was before issue 11 (``--serve-before``: the law's unfused step, the per-step me
 published as objects). Each answerer is a process of its own in a
 ROS_DOMAIN_ID of its own; the two are measured in alternating blocks of
 ``steps / rounds`` steps (A B A B ...) so that a neighbour's load falls on both.
+Both answerers schedule their loop and middleware threads alike: ``SCHED_FIFO`` at
+``--thread-priority`` (the controller's ``thread_priority``, 50 by default), or
+ordinary scheduling with 0.
 
 Prints the median, p90, p99 and max of each, in us, the CPU time the answerer's
 process used per round trip (user + system, all its threads: a figure a busy machine
@@ -81,8 +85,10 @@ def serve_before(arguments: list[str]) -> int:
     return controller_node.main(["controller_node", *arguments])
 
 
-def serve_bare(joints: int) -> int:
-    """The bare node: JointState in, a PD in Python floats, Float64MultiArray out."""
+def serve_bare(joints: int, thread_priority: int) -> int:
+    """The bare node: JointState in, a PD in Python floats, Float64MultiArray out; its
+    threads scheduled as the controller's control loop (``thread_priority``).
+    """
     import rclpy
     from rclpy.experimental import EventsExecutor
     from rclpy.node import Node
@@ -90,6 +96,7 @@ def serve_bare(joints: int) -> int:
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
+    from rbfntsm_controller.nodes import realtime
     from rbfntsm_controller.nodes.runner import StopRequest, spin_until
 
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
@@ -106,6 +113,10 @@ def serve_bare(joints: int) -> int:
     node.create_subscription(JointState, JOINT_STATES, on_state, state_qos)
     executor = EventsExecutor()
     executor.add_node(node)
+    if thread_priority:  # this thread spins: the control loop's thread
+        refused = (realtime.set_middleware_threads(thread_priority)
+                   or realtime.set_fifo(thread_priority))
+        print(f"SCHED_FIFO {thread_priority}: {refused or 'set'}", flush=True)
     spin_until(executor, StopRequest().install(), lambda: False)  # the nodes' own loop
     executor.shutdown()
     node.destroy_node()
@@ -211,11 +222,14 @@ def main() -> int:
     parser.add_argument("--before", action="store_true",
                         help="also controller_node as it was before issue 11 (unfused law, "
                              "message objects published), a third answerer")
+    parser.add_argument("--thread-priority", type=int, default=50,
+                        help="SCHED_FIFO priority of both answerers' loop and middleware "
+                             "threads (the controller's thread_priority; 0: ordinary)")
     parser.add_argument("--serve-bare", type=int, metavar="JOINTS", help=argparse.SUPPRESS)
     parser.add_argument("--serve-before", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.serve_bare is not None:
-        return serve_bare(args.serve_bare)
+        return serve_bare(args.serve_bare, args.thread_priority)
     if args.serve_before is not None:
         return serve_before(args.serve_before)
 
@@ -238,12 +252,14 @@ def main() -> int:
     # is not what is measured. Every other check runs.
     node_arguments = ["--ros-args", "--params-file", str(args.config), "-p", f"law:={args.law}",
                       "-p", "watchdog.windup_effort:=1.0e9", "-p", "watchdog.stall_time:=1.0e9",
-                      "-p", "state_timeout:=120.0"]
+                      "-p", "state_timeout:=120.0",
+                      "-p", f"thread_priority:={args.thread_priority}"]
     import subprocess
     processes = []
     for name, environment in zip(names, env, strict=True):
         log = open(logs / f"{name}.log", "wb")
-        command = {"bare": [sys.executable, __file__, "--serve-bare", str(len(joints))],
+        command = {"bare": [sys.executable, __file__, "--serve-bare", str(len(joints)),
+                            "--thread-priority", str(args.thread_priority)],
                    "controller": [str(resolve_executable("rbfntsm_controller",
                                                          "controller_node"))],
                    "before": [sys.executable, __file__, "--serve-before"]}[name]

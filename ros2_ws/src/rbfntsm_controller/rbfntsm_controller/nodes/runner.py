@@ -8,9 +8,12 @@ plant_node, send_trajectory) has ``main()`` call :func:`run_node`:
    controller could not send its final zero effort. SIGINT and SIGTERM only set a
    flag (:class:`StopRequest`), so a signal never lands in the middle of a callback
    (a bag write).
-2. The node is built. A library error (:class:`~rbfntsm_controller.errors.RbfntsmError`)
-   or rclpy's ``ParameterException`` is logged fatal under the node's name and
-   ``main()`` returns ``start_error_code``, without a traceback.
+2. The node is built, then the garbage collector settles (:mod:`.gc_pauses`): a
+   full collection walks every object made at start-up and stops the process while
+   it does (30-200 ms in a configured controller). A library error
+   (:class:`~rbfntsm_controller.errors.RbfntsmError`) or rclpy's
+   ``ParameterException`` is logged fatal under the node's name and ``main()``
+   returns ``start_error_code``, without a traceback.
 3. An EventsExecutor spins it in bounded ``spin_once`` slices until a signal,
    ``done(node)`` or a shutdown of the context from outside: in this rclpy (7.1.6)
    the EventsExecutor runs no timer while it waits without a timeout (``spin()``
@@ -41,6 +44,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from ..errors import RbfntsmError
+from . import gc_pauses
 
 SPIN_SLICE_S = 0.05
 """Longest single executor wait, s: the latency of noticing a signal."""
@@ -122,6 +126,7 @@ def run_node(make_node: Callable[[], N], *, name: str, cannot_start: str,
         except (RbfntsmError, ParameterException) as exc:
             rclpy.logging.get_logger(name).fatal(f"{cannot_start}: {exc}")
             return start_error_code
+        gc_pauses.settle()
         return _run(node, stop, done=done, step=step, before_shutdown=before_shutdown,
                     exit_code=exit_code)
     finally:

@@ -1,0 +1,79 @@
+"""Real-time scheduling of a node's threads: ``SCHED_FIFO`` at ``thread_priority``.
+
+ros2_control's controller manager runs its update thread ``SCHED_FIFO`` at priority
+50 when it may, and warns when it may not; so do this stack's control loop and the
+simulated plant (``thread_priority``, 50 by default, 0: ordinary scheduling). On a
+2-core machine running plant, controller, reference and recorder at 1 kHz, ordinary
+scheduling left the plant's timer and the controller's step queued behind the
+recorder and the controller's own trajectory intake: 60-84 % of the states answered,
+against 99 % and more with these threads first (docs/benchmarks.md).
+
+Which threads: the middleware's (Fast DDS receives a joint state in a thread of its
+own, named ``dds.*``, and hands it to the executor) and the one that spins the control
+path. Not the controller's main thread, which decodes trajectories and serves goals:
+run first, it would delay the very joint states it must not delay. Nor other native
+threads (OpenBLAS's workers spin while they wait for work). A thread keeps the policy
+of the thread that created it, so the middleware's threads are set by thread id once
+the node (and with it the DDS participant) exists. With another middleware than Fast
+DDS only the control path's thread is raised.
+
+Permission: root, ``CAP_SYS_NICE``, or an ``rtprio`` limit in
+``/etc/security/limits.conf`` (docs/real-robot.md, as ros2_control documents it).
+Without it the node logs one warning and runs with ordinary scheduling.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+DEFAULT_THREAD_PRIORITY = 50
+"""ros2_control's controller manager's priority (its ``kSchedPriority``)."""
+MAX_THREAD_PRIORITY = 99
+MIDDLEWARE_THREAD_PREFIX = "dds."
+"""How Fast DDS names its threads (``dds.udp.7411``, ``dds.shm.7000``, ``dds.ev.0``)."""
+HOW_TO_ALLOW = ("allow it with an rtprio limit (docs/real-robot.md) or set "
+                "thread_priority 0")
+
+
+def set_fifo(priority: int, thread_id: int = 0) -> str | None:
+    """Run thread ``thread_id`` (0: the calling one) ``SCHED_FIFO`` at ``priority``
+    (1-99), or ordinary (``SCHED_OTHER``) for 0; None, or why it could not.
+    """
+    if not 0 <= priority <= MAX_THREAD_PRIORITY:
+        raise ValueError(f"thread_priority {priority} is not in [0, {MAX_THREAD_PRIORITY}]")
+    policy = os.SCHED_FIFO if priority else os.SCHED_OTHER
+    try:
+        os.sched_setscheduler(thread_id, policy, os.sched_param(priority))
+    except OSError as exc:
+        return exc.strerror or str(exc)
+    return None
+
+
+def middleware_threads() -> list[int]:
+    """The thread ids of Fast DDS's threads in this process (named ``dds.*``)."""
+    found = []
+    for task in Path("/proc/self/task").iterdir():
+        try:
+            name = (task / "comm").read_text()
+        except OSError:  # the thread ended
+            continue
+        if name.startswith(MIDDLEWARE_THREAD_PREFIX):
+            found.append(int(task.name))
+    return found
+
+
+def set_middleware_threads(priority: int) -> str | None:
+    """:func:`set_fifo` for the middleware's threads (:func:`middleware_threads`);
+    None, or why it could not.
+    """
+    for thread_id in middleware_threads():
+        reason = set_fifo(priority, thread_id)
+        if reason is not None and Path(f"/proc/self/task/{thread_id}").exists():
+            return reason  # a thread that ended in between is no failure
+    return None
+
+
+def thread_policy(thread_id: int) -> tuple[int, int]:
+    """The scheduling policy and priority of thread ``thread_id`` of this process."""
+    return os.sched_getscheduler(thread_id), os.sched_getparam(thread_id).sched_priority

@@ -1,0 +1,255 @@
+"""Real-time scheduling (nodes/realtime.py): ``SCHED_FIFO`` at ``thread_priority`` for
+the control loop, the middleware's threads and the wall-clock plant.
+
+First :mod:`realtime` in this process (every test resets what it set, in ``finally``),
+then controller_node and plant_node as processes, each thread's policy read with
+``os.sched_getscheduler(tid)``. Whether this machine lets a thread run ``SCHED_FIFO``
+(root, CAP_SYS_NICE, an rtprio limit) is tried once on a throwaway thread: where it
+does not, the tests expect the refusal instead (a warning, ordinary scheduling).
+Python 3.11 does not name OS threads (every Python thread's comm is the process's,
+``python``): the control loop's thread is found by its Python name in-process, and in
+a controller process only the middleware's threads (comm ``dds.*``) are told apart.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import functools
+import os
+import queue
+import sys
+import threading
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+import rclpy
+from controller_probe import CONTROLLER, STARTUP_S, Probe
+from rclpy.context import Context
+from rclpy.signals import SignalHandlerOptions
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from rbfntsm_controller.nodes import realtime
+from rbfntsm_controller.nodes.control_loop import ControlLoop, LoopTopics
+from rbfntsm_controller.params import load_controller_params
+from rbfntsm_controller.session import ControllerSession
+
+from paths import CONFIG_DIR
+from ros_processes import (
+    NodeProcess,
+    RosTestNode,
+    node_command,
+    session_domain_id,
+    start_node,
+    stop,
+    wait_for,
+)
+
+pytestmark = pytest.mark.ros
+
+PLANT = node_command("arm_sim", "plant_node", "arm_sim.nodes.plant_node")
+PAPER = CONFIG_DIR / "paper_2dof_stable.yaml"
+ORDINARY = (os.SCHED_OTHER, 0)
+FIFO_10 = (os.SCHED_FIFO, 10)
+
+
+def in_thread(call: Callable[[], object]) -> object:
+    """``call()`` in a new thread (whose scheduling ends with it); its result."""
+    result: list[object] = []
+    thread = threading.Thread(target=lambda: result.append(call()))
+    thread.start()
+    thread.join()
+    return result[0]
+
+
+@functools.cache
+def fifo_permitted() -> bool:
+    """May a thread of this process run SCHED_FIFO? Tried on a thread that then ends."""
+    return in_thread(lambda: realtime.set_fifo(1)) is None
+
+
+@pytest.fixture
+def context():
+    """An rclpy context on the session domain; its threads' scheduling reset at the end."""
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=session_domain_id(),
+               signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        yield ctx
+    finally:
+        realtime.set_middleware_threads(0)
+        rclpy.try_shutdown(context=ctx)
+
+
+# -- realtime, in this process ---------------------------------------------------------
+
+@pytest.mark.parametrize("priority", [-1, 100])
+def test_a_priority_outside_0_99_is_refused(priority):
+    with pytest.raises(ValueError, match=rf"thread_priority {priority} is not in \[0, 99\]"):
+        realtime.set_fifo(priority)
+
+
+def test_priority_0_is_ordinary_scheduling():
+    assert realtime.set_fifo(0) is None
+    assert realtime.thread_policy(0) == ORDINARY
+
+
+def test_a_refusal_is_returned_not_raised(monkeypatch):
+    def refuse(*args: object) -> None:
+        raise PermissionError(errno.EPERM, "Operation not permitted")
+
+    monkeypatch.setattr(os, "sched_setscheduler", refuse)
+    assert realtime.set_fifo(10) == "Operation not permitted"
+    assert realtime.thread_policy(0) == ORDINARY
+
+
+def test_a_thread_set_fifo_10_reports_it():
+    reason, policy = in_thread(lambda: (realtime.set_fifo(10), realtime.thread_policy(0)))
+    if fifo_permitted():
+        assert (reason, policy) == (None, FIFO_10)
+    else:  # refused: the reason, and the thread as it was
+        assert isinstance(reason, str) and reason and policy == ORDINARY
+
+
+def test_middleware_threads_are_set_and_other_threads_left_alone(context):
+    node = rclpy.create_node("realtime_probe", context=context)  # DDS threads start
+    parked = threading.Event()
+    python_thread = threading.Thread(target=parked.wait, name="a_python_thread")
+    python_thread.start()
+    try:
+        names = {int(task.name): (task / "comm").read_text()
+                 for task in Path("/proc/self/task").iterdir()}
+        middleware = {tid for tid, name in names.items() if name.startswith("dds.")}
+        assert middleware, "an rclpy node and no Fast DDS thread"
+        assert set(realtime.middleware_threads()) == middleware
+        reason = realtime.set_middleware_threads(10)
+        expected = FIFO_10 if fifo_permitted() else ORDINARY
+        assert (reason is None) == fifo_permitted(), reason
+        for tid in names:  # Python's threads, OpenBLAS's workers: as they were
+            with contextlib.suppress(ProcessLookupError):  # ended meanwhile
+                policy = realtime.thread_policy(tid)
+                assert policy == (expected if tid in middleware else ORDINARY), names[tid]
+    finally:
+        parked.set()
+        python_thread.join()
+        node.destroy_node()
+
+
+def test_the_control_loop_thread_runs_fifo_and_the_calling_thread_does_not(context):
+    """ControlLoop, as controller_node configures it: its thread (a Python thread named
+    after the loop node) is SCHED_FIFO at thread_priority."""
+    session = ControllerSession(load_controller_params(PAPER, thread_priority=10))
+    session.require_effort_limits()
+    topics = LoopTopics(joint_states="/realtime/joint_states", command="/realtime/commands",
+                        controller_state="/realtime/state", law_state="/realtime/law_state")
+    switch_interval = sys.getswitchinterval()
+    loop = ControlLoop(context, "realtime_test_loop", "/", session, topics,
+                       use_sim_time=False, events=queue.SimpleQueue())
+    try:
+        [thread] = [t for t in threading.enumerate() if t.name == "realtime_test_loop"]
+        expected = FIFO_10 if fifo_permitted() else ORDINARY
+        assert realtime.thread_policy(thread.native_id) == expected
+        assert realtime.thread_policy(0) == ORDINARY
+    finally:
+        loop.shutdown()
+        sys.setswitchinterval(switch_interval)
+
+
+# -- the nodes, as processes -------------------------------------------------------------
+
+def thread_policies(pid: int) -> dict[int, tuple[str, int, int]]:
+    """tid -> (comm, policy, priority) of every thread of process ``pid``."""
+    threads = {}
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        tid = int(task.name)
+        try:
+            threads[tid] = ((task / "comm").read_text().strip(), os.sched_getscheduler(tid),
+                            os.sched_getparam(tid).sched_priority)
+        except (FileNotFoundError, ProcessLookupError):
+            continue  # the thread ended meanwhile
+    return threads
+
+
+def fifo(threads: dict[int, tuple[str, int, int]]) -> dict[int, tuple[str, int, int]]:
+    return {tid: t for tid, t in threads.items() if t[1] == os.SCHED_FIFO}
+
+
+def controller_threads(tmp_path: Path, priority: int) -> tuple[NodeProcess, dict]:
+    """controller_node with the stable config at ``priority``: its threads once active."""
+    process = start_node([*CONTROLLER, "--ros-args", "--params-file", str(PAPER),
+                          "-p", f"thread_priority:={priority}"],
+                         name="controller_node", log_dir=tmp_path)
+    try:
+        wait_for(lambda: "active: holding" in process.stderr() or not process.running(),
+                 STARTUP_S, message=lambda: f"the controller to activate\n{process.output()}")
+        assert process.running(), process.output()
+        threads = thread_policies(process.pid)
+        if priority:
+            with RosTestNode("realtime_probe") as ros:  # read-only, as the other settings
+                [(successful, why)] = Probe(ros).set_parameters(thread_priority=0)
+                assert not successful and "read-only parameter: thread_priority" in why, why
+    finally:
+        result = stop(process)
+    assert result.returncode == 0 and not result.killed, result.output
+    return process, threads
+
+
+def test_controller_node_runs_its_loop_and_middleware_fifo_not_its_main_thread(tmp_path):
+    process, threads = controller_threads(tmp_path, 10)
+    assert threads[process.pid][1:] == ORDINARY  # the main thread: trajectories, goals
+    if not fifo_permitted():
+        assert not fifo(threads)
+        assert "cannot run the control loop SCHED_FIFO (" in process.stderr()
+        return
+    running_first = fifo(threads)
+    assert {t[2] for t in running_first.values()} == {10}
+    assert any(comm.startswith("dds.") for comm, _, _ in running_first.values()), threads
+    # the loop's thread is one of these (Python threads are all named like the process)
+    assert any(not comm.startswith("dds.") for comm, _, _ in running_first.values()), threads
+    assert "control loop and middleware threads SCHED_FIFO priority 10" in process.stderr()
+
+
+def test_controller_node_at_thread_priority_0_has_no_fifo_thread(tmp_path):
+    process, threads = controller_threads(tmp_path, 0)
+    assert not fifo(threads), threads
+    assert "SCHED_FIFO" not in process.output()
+
+
+@pytest.mark.parametrize("lockstep", [False, True], ids=["wall clock", "lockstep"])
+def test_a_wall_clock_plant_runs_fifo_and_a_lockstep_plant_does_not(tmp_path, lockstep):
+    process = start_node([*PLANT, "--ros-args", "-p", "thread_priority:=10",
+                          "-p", f"lockstep:={str(lockstep).lower()}"],
+                         name="plant_node", log_dir=tmp_path)
+    try:
+        with RosTestNode("realtime_plant_probe") as ros:  # its first state: running
+            ros.publisher(Float64MultiArray, "/effort_controller/commands")  # lockstep waits
+            ros.subscribe(JointState, "/joint_states").wait_for_count(1, STARTUP_S)
+        threads = thread_policies(process.pid)
+    finally:
+        result = stop(process)
+    assert result.returncode == 0 and not result.killed, result.output
+    if lockstep:
+        assert not fifo(threads), threads
+        assert "SCHED_FIFO" not in result.output
+    elif fifo_permitted():
+        assert threads[process.pid][1:] == FIFO_10  # the plant's timer runs in it
+        middleware = {tid: t for tid, t in threads.items() if t[0].startswith("dds.")}
+        assert middleware and fifo(middleware) == middleware  # and Fast DDS's threads
+        assert "SCHED_FIFO priority 10" in result.stderr
+    else:
+        assert not fifo(threads) and "cannot run SCHED_FIFO (" in result.stderr
+
+
+@pytest.mark.parametrize("command", [[*CONTROLLER, "--ros-args", "--params-file", str(PAPER)],
+                                     [*PLANT, "--ros-args"]], ids=["controller", "plant"])
+def test_thread_priority_100_refuses_to_start_naming_it(tmp_path, command):
+    process = start_node([*command, "-p", "thread_priority:=100"], log_dir=tmp_path)
+    try:
+        wait_for(lambda: not process.running(), STARTUP_S, message="the node to exit")
+    finally:
+        result = stop(process)
+    assert result.returncode == 1, result.output
+    assert "thread_priority" in result.stderr, result.stderr
+    assert "Traceback" not in result.output
