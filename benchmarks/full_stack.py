@@ -5,6 +5,7 @@
         [--runs 3] [--out DIR]
     python benchmarks/full_stack.py --lockstep [--config config/paper_2dof_stable.yaml]
     python benchmarks/full_stack.py --bag DIR/rbfntsmstw/bag     # an existing wall-clock bag
+    python benchmarks/full_stack.py --thread-priority 50    # controller and plant SCHED_FIFO
 
 Wall clock (default): runs ``rbfntsm-run --mode wallclock`` (plant, controller,
 reference and recorder, each a process, on this machine's cores) ``--runs`` times and
@@ -69,6 +70,21 @@ def load() -> str:
     return f"load average {one:.2f} / {five:.2f} (1 / 5 min), {os.cpu_count()} cores"
 
 
+def with_thread_priority(config: Path, priority: int, out: Path) -> Path:
+    """A copy of ``config`` in ``out`` whose controller and plant run at ``priority``."""
+    import yaml
+
+    from rbfntsm_controller.names import CONTROLLER_NODE, PLANT_NODE
+
+    document = yaml.safe_load(config.read_text())
+    for node in (CONTROLLER_NODE, PLANT_NODE):
+        document[node]["ros__parameters"]["thread_priority"] = priority
+    out.mkdir(parents=True, exist_ok=True)
+    copy = out / f"{config.stem}_thread_priority_{priority}.yaml"
+    copy.write_text(yaml.safe_dump(document, sort_keys=False))
+    return copy
+
+
 def run(config: Path, law: str, mode: str, out: Path) -> str:
     command = ["rbfntsm-run", "--config", str(config), "--law", law, "--mode", mode,
                "--out", str(out)]
@@ -89,6 +105,9 @@ def main() -> int:
     parser.add_argument("--bag", type=Path, help="evaluate this wall-clock bag only")
     parser.add_argument("--duration", type=float, help="the window, s (default: the config's "
                         "trajectory)")
+    parser.add_argument("--thread-priority", type=int, default=0,
+                        help="the controller's and the plant's thread_priority (SCHED_FIFO; "
+                             "0, the default: ordinary scheduling; ros2_control uses 50)")
     args = parser.parse_args()
     sys.path.insert(0, str(REPO / "ros2_ws" / "src" / "arm_sim"))
     from arm_sim.experiment import load_experiment
@@ -102,6 +121,8 @@ def main() -> int:
         print(f"{args.bag}: {figures}")
         return 0
     out = args.out or Path(tempfile.mkdtemp(prefix="full_stack_"))
+    if args.thread_priority:
+        config = with_thread_priority(config, args.thread_priority, out)
     mode = "lockstep" if args.lockstep else "wallclock"
     rate = experiment.plant["rate"]
     print(f"{mode}, {config.name}, law {args.law}, {rate:g} Hz, {duration:g} s; {load()}")

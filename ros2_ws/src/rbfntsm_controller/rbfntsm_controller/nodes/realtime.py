@@ -1,12 +1,13 @@
 """Real-time scheduling of a node's threads: ``SCHED_FIFO`` at ``thread_priority``.
 
 ros2_control's controller manager runs its update thread ``SCHED_FIFO`` at priority
-50 when it may, and warns when it may not; so do this stack's control loop and the
-simulated plant (``thread_priority``, 50 by default, 0: ordinary scheduling). On a
-2-core machine running plant, controller, reference and recorder at 1 kHz, ordinary
-scheduling left the plant's timer and the controller's step queued behind the
-recorder and the controller's own trajectory intake: 60-84 % of the states answered,
-against 99 % and more with these threads first (docs/benchmarks.md).
+50 when it may, and warns when it may not. This stack's control loop and simulated
+plant do the same when given a ``thread_priority`` (1-99; 0, the default: ordinary
+scheduling). On a 2-core machine running plant, controller, reference and recorder at
+1 kHz, ordinary scheduling left the plant's timer and the controller's step queued
+behind the recorder and the controller's own trajectory intake: 60-84 % of the states
+answered, against 97-99.3 % with these threads first (docs/benchmarks.md). It is off
+by default until a soak has run with it (docs/real-robot.md).
 
 Which threads: the middleware's (Fast DDS receives a joint state in a thread of its
 own, named ``dds.*``, and hands it to the executor) and the one that spins the control
@@ -27,8 +28,6 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-DEFAULT_THREAD_PRIORITY = 50
-"""ros2_control's controller manager's priority (its ``kSchedPriority``)."""
 MAX_THREAD_PRIORITY = 99
 MIDDLEWARE_THREAD_PREFIX = "dds."
 """How Fast DDS names its threads (``dds.udp.7411``, ``dds.shm.7000``, ``dds.ev.0``)."""
