@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import array
 
+import rclpy.logging
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
@@ -67,7 +68,7 @@ from rbfntsm_controller.names import (
     PARAMETERS,
     PLANT_NODE,
 )
-from rbfntsm_controller.nodes import realtime
+from rbfntsm_controller.nodes import middleware, realtime
 from rbfntsm_controller.nodes.runner import run_node
 from rbfntsm_controller.nodes.schema_parameters import declared_values
 from rbfntsm_controller.parameters import parameters_yaml
@@ -318,6 +319,9 @@ def _schedule_in_real_time(node: Node, priority: int) -> None:
 
 def main(args: list[str] | None = None) -> int:
     """The ``plant_node`` executable; exit status :func:`run_node`'s, or DIVERGED_EXIT_CODE."""
+    transport = middleware.prefer_udp_transport()  # before rclpy.init
+    if transport:
+        rclpy.logging.get_logger(PLANT_NODE).info(transport)
     return run_node(PlantNode, name=PLANT_NODE, cannot_start="cannot start", args=args,
                     done=lambda node: node.exit_code is not None,
                     before_shutdown=PlantNode.flush,

@@ -38,6 +38,7 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
+import rclpy.logging
 from control_msgs.action import FollowJointTrajectory
 from control_msgs.srv import QueryTrajectoryState
 from diagnostic_msgs.msg import DiagnosticArray
@@ -64,7 +65,7 @@ from ..names import (
 from ..params import ControllerParams, controller_schema, from_parameters
 from ..session import ControllerSession, PreparedGoal, check_trajectory_sizes
 from ..trajectory_status import TrajectoryStatus
-from . import gc_pauses
+from . import gc_pauses, middleware
 from .control_loop import ControlLoop, LoopTopics
 from .controller_diagnostics import DIAGNOSTICS_TOPIC, diagnostic_array, health_status
 from .controller_messages import doubles, status_message
@@ -373,6 +374,9 @@ class ControllerNode(LifecycleNode):
 
 def main(args: list[str] | None = None) -> int:
     """The ``controller_node`` executable (exit status: see :func:`run_node`)."""
+    transport = middleware.prefer_udp_transport()  # before rclpy.init
+    if transport:
+        rclpy.logging.get_logger(CONTROLLER_NODE).info(transport)
     return run_node(ControllerNode, name=CONTROLLER_NODE, cannot_start="invalid parameters",
                     args=args, before_shutdown=ControllerNode.stop)
 
