@@ -201,14 +201,14 @@ def test_controller_node_runs_its_loop_and_middleware_fifo_not_its_main_thread(t
     assert threads[process.pid][1:] == ORDINARY  # the main thread: trajectories, goals
     if not fifo_permitted():
         assert not fifo(threads)
-        assert "cannot run the control loop SCHED_FIFO (" in process.stderr()
+        assert "control loop and middleware threads: cannot run SCHED_FIFO (" in process.stderr()
         return
     running_first = fifo(threads)
     assert {t[2] for t in running_first.values()} == {10}
     assert any(comm.startswith("dds.") for comm, _, _ in running_first.values()), threads
     # the loop's thread is one of these (Python threads are all named like the process)
     assert any(not comm.startswith("dds.") for comm, _, _ in running_first.values()), threads
-    assert "control loop and middleware threads SCHED_FIFO priority 10" in process.stderr()
+    assert "control loop and middleware threads: SCHED_FIFO priority 10" in process.stderr()
 
 
 def test_controller_node_at_thread_priority_0_has_no_fifo_thread(tmp_path):
@@ -237,9 +237,10 @@ def test_a_wall_clock_plant_runs_fifo_and_a_lockstep_plant_does_not(tmp_path, lo
         assert threads[process.pid][1:] == FIFO_10  # the plant's timer runs in it
         middleware = {tid: t for tid, t in threads.items() if t[0].startswith("dds.")}
         assert middleware and fifo(middleware) == middleware  # and Fast DDS's threads
-        assert "SCHED_FIFO priority 10" in result.stderr
+        assert "main and middleware threads: SCHED_FIFO priority 10" in result.stderr
     else:
-        assert not fifo(threads) and "cannot run SCHED_FIFO (" in result.stderr
+        assert not fifo(threads)
+        assert "main and middleware threads: cannot run SCHED_FIFO (" in result.stderr
 
 
 @pytest.mark.parametrize("command", [[*CONTROLLER, "--ros-args", "--params-file", str(PAPER)],

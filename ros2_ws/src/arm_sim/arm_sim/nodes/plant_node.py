@@ -162,7 +162,9 @@ class PlantNode(Node):
             self.get_logger().info("exclusive_command false: commands from any number of "
                                    f"publishers on {COMMAND_TOPIC} are applied")
         if not session.lockstep:
-            _schedule_in_real_time(self, settings["thread_priority"])
+            # its timer runs in the main thread: as a real driver's control thread
+            realtime.run_first(settings["thread_priority"], logger=self.get_logger(),
+                               what="main and middleware threads")
 
     def _now_ns(self) -> int:
         return self._timer_clock.now().nanoseconds
@@ -301,20 +303,6 @@ class PlantNode(Node):
         """Let reliable readers (a recorder) take the last states before the node goes."""
         if self.context.ok():
             self._state_pub.wait_for_all_acked(Duration(seconds=FLUSH_TIMEOUT_S))
-
-
-def _schedule_in_real_time(node: Node, priority: int) -> None:
-    """The whole plant first (its timer runs in the main thread), as a real driver's
-    control thread: a plant whose ticks wait behind the other nodes is a jittery arm.
-    """
-    if priority == 0:
-        return
-    refused = realtime.set_fifo(priority) or realtime.set_middleware_threads(priority)
-    if refused is None:
-        node.get_logger().info(f"SCHED_FIFO priority {priority}")
-    else:
-        node.get_logger().warning(f"cannot run SCHED_FIFO ({refused}): ordinary scheduling; "
-                                  f"{realtime.HOW_TO_ALLOW}")
 
 
 def main(args: list[str] | None = None) -> int:

@@ -169,23 +169,11 @@ class ControlLoop:
         self._thread = threading.Thread(target=self._spin, name=name, daemon=True)
         sys.setswitchinterval(SWITCH_INTERVAL_S)
         self._thread.start()
-        self._schedule_in_real_time(session.params["thread_priority"])
+        realtime.run_first(session.params["thread_priority"], logger=self._logger,
+                           what="control loop and middleware threads",
+                           thread_id=self._thread.native_id or 0)
 
     # -- the main thread's side ----------------------------------------------------------
-
-    def _schedule_in_real_time(self, priority: int) -> None:
-        """The loop's and the middleware's threads ``SCHED_FIFO`` (:mod:`.realtime`)."""
-        if priority == 0:
-            return
-        assert self._thread.native_id is not None
-        refused = (realtime.set_middleware_threads(priority)
-                   or realtime.set_fifo(priority, self._thread.native_id))
-        if refused is None:
-            self._logger.info(f"control loop and middleware threads SCHED_FIFO priority "
-                              f"{priority}")
-        else:
-            self._logger.warning(f"cannot run the control loop SCHED_FIFO ({refused}): "
-                                 f"ordinary scheduling; {realtime.HOW_TO_ALLOW}")
 
     def submit(self, job: Callable[[], T]) -> Future[T]:
         """Run ``job`` in the loop's thread between two joint states (within

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import Any
 
 MAX_THREAD_PRIORITY = 99
 MIDDLEWARE_THREAD_PREFIX = "dds."
@@ -76,3 +77,18 @@ def set_middleware_threads(priority: int) -> str | None:
 def thread_policy(thread_id: int) -> tuple[int, int]:
     """The scheduling policy and priority of thread ``thread_id`` of this process."""
     return os.sched_getscheduler(thread_id), os.sched_getparam(thread_id).sched_priority
+
+
+def run_first(priority: int, *, logger: Any, what: str, thread_id: int = 0) -> None:
+    """Thread ``thread_id`` (0: the calling one) and the middleware's ``SCHED_FIFO`` at
+    ``priority`` (nothing for 0), logged under ``what`` on ``logger`` (an rclpy logger):
+    done, or the reason and ordinary scheduling.
+    """
+    if priority == 0:
+        return
+    refused = set_middleware_threads(priority) or set_fifo(priority, thread_id)
+    if refused is None:
+        logger.info(f"{what}: SCHED_FIFO priority {priority}")
+    else:
+        logger.warning(f"{what}: cannot run SCHED_FIFO ({refused}), ordinary scheduling; "
+                       f"{HOW_TO_ALLOW}")
