@@ -1,7 +1,7 @@
 """How much do other messages delay the controller's answer to a joint state?
 
     source scripts/env.sh
-    python benchmarks/callback_delay.py [--steps 1500]
+    python benchmarks/callback_delay.py [--steps 1500] [--thread-priority 0]
 
 Runs ``controller_node`` (config/paper_2dof_stable.yaml) as a process and plays its
 driver from this one: publish a joint state, wait for the command that answers it,
@@ -124,9 +124,10 @@ def ping_pong(steps: int) -> np.ndarray:
     return np.array(trips)
 
 
-def serve_listening_bare() -> None:
+def serve_listening_bare(thread_priority: int) -> None:
     """The floor under a flood: a bare PD node in one thread that also takes what the
-    controller is flooded with (the trajectory topic raw, goals it rejects).
+    controller is flooded with (the trajectory topic raw, goals it rejects); that thread
+    and the middleware's at ``thread_priority`` (``SCHED_FIFO``; 0: ordinary).
     """
     import rclpy
     from control_msgs.action import FollowJointTrajectory
@@ -138,6 +139,7 @@ def serve_listening_bare() -> None:
     from std_msgs.msg import Float64MultiArray
     from trajectory_msgs.msg import JointTrajectory
 
+    from rbfntsm_controller.nodes import realtime
     from rbfntsm_controller.nodes.runner import StopRequest, spin_until
 
     rclpy.init()
@@ -158,23 +160,29 @@ def serve_listening_bare() -> None:
                  goal_callback=lambda goal: GoalResponse.REJECT)
     executor = EventsExecutor()
     executor.add_node(node)
+    realtime.run_first(thread_priority, logger=node.get_logger(), what="bare node")
     spin_until(executor, StopRequest().install(), lambda: False)  # the nodes' own loop
 
 
-def answerer_command(name: str) -> list[str]:
+def answerer_command(name: str, thread_priority: int) -> list[str]:
     """The controller, or a bare rclpy node flooded the same way (the floor: a delay it
     suffers too is this machine's and rclpy's, not the controller's design).
     """
     if name == "bare":
-        return [sys.executable, __file__, "--serve-bare"]
+        return [sys.executable, __file__, "--serve-bare", "--thread-priority",
+                str(thread_priority)]
     # a steady driver with fixed positions: no watchdog trips, no timeouts between phases
     return ["ros2", "run", "rbfntsm_controller", "controller_node", "--ros-args",
-            "--params-file", str(CONFIG), "-p", "state_timeout:=120.0"]
+            "--params-file", str(CONFIG), "-p", "state_timeout:=120.0",
+            "-p", f"thread_priority:={thread_priority}"]
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--steps", type=int, default=1500, help="round trips per phase")
+    parser.add_argument("--thread-priority", type=int, default=0,
+                        help="the controller's thread_priority (SCHED_FIFO for its control "
+                             "loop and Fast DDS's threads), and the bare node's; 0: ordinary")
     parser.add_argument("--flood", choices=FLOODS, help=argparse.SUPPRESS)
     parser.add_argument("--serve-bare", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -183,7 +191,7 @@ def main() -> int:
         return 0
     if args.serve_bare:
         with contextlib.suppress(KeyboardInterrupt, ExternalShutdownError):
-            serve_listening_bare()
+            serve_listening_bare(args.thread_priority)
         return 0
     import rclpy
 
@@ -194,7 +202,7 @@ def main() -> int:
     rows = []
     try:
         for name in ("controller", "bare"):
-            answerer = subprocess.Popen(answerer_command(name), env=env,
+            answerer = subprocess.Popen(answerer_command(name, args.thread_priority), env=env,
                                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
             try:
                 for phase in ("quiet", *FLOODS):
