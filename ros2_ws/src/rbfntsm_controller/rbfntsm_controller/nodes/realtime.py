@@ -7,7 +7,9 @@ scheduling). On a 2-core machine running plant, controller, reference and record
 1 kHz, ordinary scheduling left the plant's timer and the controller's step queued
 behind the recorder and the controller's own trajectory intake: 60-84 % of the states
 answered, against 97-99.3 % with these threads first (docs/benchmarks.md). It is off
-by default until a soak has run with it (docs/real-robot.md).
+by default: on those 2 cores the threads run first took the CPU from the recorder, and
+a 10-minute soak's bag lost 29 383 messages (none with ordinary scheduling;
+docs/real-robot.md).
 
 Which threads: the middleware's (Fast DDS receives a joint state in a thread of its
 own, named ``dds.*``, and hands it to the executor) and the one that spins the control
