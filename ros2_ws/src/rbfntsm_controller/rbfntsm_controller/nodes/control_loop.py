@@ -169,9 +169,10 @@ class ControlLoop:
         self._thread = threading.Thread(target=self._spin, name=name, daemon=True)
         sys.setswitchinterval(SWITCH_INTERVAL_S)
         self._thread.start()
+        assert self._thread.native_id is not None, "set once start() returns"
         realtime.run_first(session.params["thread_priority"], logger=self._logger,
                            what="control loop and middleware threads",
-                           thread_id=self._thread.native_id or 0)
+                           thread_id=self._thread.native_id)
 
     # -- the main thread's side ----------------------------------------------------------
 
