@@ -113,10 +113,8 @@ def serve_bare(joints: int, thread_priority: int) -> int:
     node.create_subscription(JointState, JOINT_STATES, on_state, state_qos)
     executor = EventsExecutor()
     executor.add_node(node)
-    if thread_priority:  # this thread spins: the control loop's thread
-        refused = (realtime.set_middleware_threads(thread_priority)
-                   or realtime.set_fifo(thread_priority))
-        print(f"SCHED_FIFO {thread_priority}: {refused or 'set'}", flush=True)
+    # this thread spins: it is the bare node's control loop
+    realtime.run_first(thread_priority, logger=node.get_logger(), what="bare node")
     spin_until(executor, StopRequest().install(), lambda: False)  # the nodes' own loop
     executor.shutdown()
     node.destroy_node()
