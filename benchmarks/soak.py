@@ -58,8 +58,8 @@ from arm_sim.ros_experiment import DomainLease
 from rbfntsm_controller.bags import bag_info
 from rbfntsm_controller.names import (
     COMMAND_TOPIC,
+    CONTROLLER_INTAKE_NODE,
     CONTROLLER_LAW_STATE_TOPIC,
-    CONTROLLER_NODE,
     CONTROLLER_TRAJECTORY_TOPIC,
     JOINT_STATES_TOPIC,
     RECORDER_NODE,
@@ -129,9 +129,11 @@ class Witness:
             self.executor.spin_once(timeout_sec=0.05)
 
     def controller_listens(self) -> bool:
-        """The controller's trajectory subscription matched (not only the recorder's)."""
+        """The controller's trajectory subscription (its intake's) matched, not only the
+        recorder's.
+        """
         infos = self.node.get_subscriptions_info_by_topic(CONTROLLER_TRAJECTORY_TOPIC)
-        return (any(info.node_name == CONTROLLER_NODE for info in infos)
+        return (any(info.node_name == CONTROLLER_INTAKE_NODE for info in infos)
                 and self.publisher.get_subscription_count() >= len(infos))
 
     def recorder_listens(self) -> bool:

@@ -136,7 +136,9 @@ def test_a_controller_fed_by_the_player_computes_what_replay_computes(tmp_path):
             live = ros.subscribe(Float64MultiArray, "/effort_controller/commands", RELIABLE)
             process = player(tmp_path, golden, "-p", f"start_offset:={offset!r}",
                              "-p", f"topics:={topics}", "-p", f"wait_for_topics:={topics}",
-                             "-p", "lockstep_topic:=/joint_states")
+                             "-p", "lockstep_topic:=/joint_states",
+                             "-p", "lockstep_verdicts:=[/rbfntsm_controller/joint_trajectory="
+                             "/rbfntsm_controller/trajectory_status]")
             try:
                 wait_for(lambda: not process.running(), STARTUP_S + 10,
                          message=lambda: f"the player to finish\n{process.output()}")

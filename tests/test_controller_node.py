@@ -303,7 +303,7 @@ def test_invalid_parameters_exit_non_zero_naming_the_parameter(tmp_path, text, n
     (["-p", "trajectory:=/nowhere/trajectory.yaml"], "cannot publish a reference: "),
     (["-p", "joints:=[joint_a]", "-p", "topic:=/nobody/joint_trajectory",
       "-p", "match_timeout:=0.5"],
-     "rbfntsm_controller did not subscribe to /nobody/joint_trajectory within 0.5 s"),
+     "rbfntsm_controller_intake did not subscribe to /nobody/joint_trajectory within 0.5 s"),
 ], ids=["bad trajectory", "nobody subscribed"])
 def test_reference_node_failures_exit_1(tmp_path, args, logged):
     process = start_node([*REFERENCE, "--ros-args", *args], name="reference_node",

@@ -13,6 +13,7 @@ in tests/test_fault_injection_session.py.
 from __future__ import annotations
 
 import contextlib
+import os
 import signal
 import time
 from collections.abc import Iterator
@@ -29,6 +30,7 @@ from controller_probe import (
     controller,
     joint_state,
     params_yaml,
+    trajectory_msg,
     write_params,
 )
 from diagnostic_msgs.msg import DiagnosticArray
@@ -215,10 +217,14 @@ def test_the_controller_killed_and_restarted_while_the_plant_runs(tmp_path):
             wait_for(lambda: "active: holding" in first.stderr(), STARTUP_S,
                      message=lambda: first.output())
             wait_for(lambda: len(states) > 50, STARTUP_S, message="joint states")
+            intake = intake_pid(first.pid)
+            assert intake is not None
             first.process.kill()
             first.process.wait(timeout=10)
         finally:
             stop(first)
+        # its intake process does not outlive it (the link's end, and PDEATHSIG)
+        wait_for(lambda: not alive(intake), WAIT_S, message="the dead controller's intake")
         wait_for(lambda: "no command for" in arm.stderr(), WAIT_S,
                  message=lambda: f"the plant's timeout\n{arm.stderr()}")
         second = paper_controller(tmp_path, "controller2")
@@ -232,6 +238,45 @@ def test_the_controller_killed_and_restarted_while_the_plant_runs(tmp_path):
         finally:
             result = stop(second)
         assert result.returncode == 0 and "stopped with zero effort" in result.stderr
+
+
+def intake_pid(controller_pid: int) -> int | None:
+    """The controller's intake process (its child running intake_node), None if none."""
+    children = Path(f"/proc/{controller_pid}/task/{controller_pid}/children")
+    for pid in children.read_text().split() if children.exists() else ():
+        with contextlib.suppress(OSError):
+            if b"intake_node" in Path(f"/proc/{pid}/cmdline").read_bytes():
+                return int(pid)
+    return None
+
+
+def alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def test_the_intake_killed_is_replaced_and_the_loop_never_stops_answering(tmp_path):
+    """The intake (trajectory topic, action server) is a process of the controller's:
+    killed, it is started again within a second or so; the control loop answers
+    every state meanwhile, and trajectories are taken again."""
+    with controller(tmp_path) as process, RosTestNode("intake_watch") as ros:
+        probe = Probe(ros)
+        probe.wait_for_controller(process)
+        probe.step(HOLD)
+        first = wait_for(lambda: intake_pid(process.pid), WAIT_S, message="the intake process")
+        os.kill(first, signal.SIGKILL)
+        for _ in range(20):  # answered one by one while the intake is down
+            np.testing.assert_allclose(probe.step(HOLD), [0.0, 0.0], atol=1e-9)
+        wait_for(lambda: "the intake process (trajectories, goals) exited" in process.stderr(),
+                 WAIT_S, message=lambda: process.output())
+        second = wait_for(lambda: intake_pid(process.pid), WAIT_S, message="a new intake")
+        assert second != first and not alive(first)
+        status = probe.send(trajectory_msg(["joint_a", "joint_b"], [(0.5, [0.2, -0.1])]))
+        assert status["accepted"], status
+    assert not alive(second)  # the controller's stop ended it
 
 
 def test_the_plant_killed_and_restarted_while_the_controller_runs(tmp_path):

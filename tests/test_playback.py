@@ -102,3 +102,28 @@ def test_playback_starts_once_no_waited_topic_lacks_a_subscriber(waiting, waited
 def test_waiting_longer_than_wait_timeout_is_an_error():
     with pytest.raises(BagError, match=r"no subscriber on \['/a', '/b'\] within 30 s"):
         ready_to_start(["/a", "/b"], 30 * S + 1, 30.0)
+
+
+def test_a_trajectory_waits_for_its_verdict_not_for_a_command():
+    trajectory_topic, status_topic = "/c/joint_trajectory", "/c/trajectory_status"
+    trajectory, state = message(trajectory_topic, 0), message(STATES, 1 * MS)
+    last = message(STATES, 2 * MS)
+    pacer = PlaybackPacer([trajectory, state, last], rate=1.0, lockstep_topic=STATES,
+                          verdicts={trajectory_topic: status_topic})
+    assert pacer.due(0) == Due((trajectory,), S)
+    pacer.answered(3 * MS)  # a command: not the verdict awaited
+    assert pacer.due(3 * MS) == Due((), S - 3 * MS)
+    pacer.answered(4 * MS, status_topic)
+    assert pacer.due(4 * MS) == Due((state,), S)
+    pacer.answered(5 * MS, status_topic)  # a verdict while a command is awaited
+    assert pacer.due(5 * MS) == Due((), S - 1 * MS)
+    pacer.answered(6 * MS)
+    assert pacer.due(6 * MS) == Due((last,), None)
+    assert pacer.unanswered == 0
+
+
+@pytest.mark.parametrize("entry", ["/a", "/a=", "=/b", " = "])
+def test_a_malformed_verdict_pair_is_refused(entry):
+    from rbfntsm_controller.nodes.bag_player import verdict_pair
+    with pytest.raises(BagError, match="expected 'topic=answer_topic'"):
+        verdict_pair(entry)

@@ -115,7 +115,7 @@ def panda_stack(tmp_path: Path, *recorder_params: str,
             # this witness subscribe to its states (else, on a busy machine, the
             # controller answered a second of states the recorder never got).
             wait_for(lambda: listening("/rbfntsm_controller/joint_trajectory",
-                                       "rbfntsm_controller")
+                                       "rbfntsm_controller_intake")
                      and listening("/joint_states", "recorder")
                      and "stored the parameters from /rbfntsm_controller/parameters"
                      in recorder.output(), 60.0,

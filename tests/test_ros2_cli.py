@@ -101,6 +101,10 @@ def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Stack]:
                 # the controller steps the plant: both are up and matched
                 ros.subscribe(JointTrajectoryControllerState, STATE_TOPIC).wait_for_count(
                     1, STARTUP_S)
+                # and the intake process has made its action server (its last endpoint)
+                wait_for(lambda: ros.node.count_publishers(
+                    f"{NODE}/follow_joint_trajectory/_action/feedback") > 0, STARTUP_S,
+                    message="the controller's intake process")
                 yield Stack(ros, controller, plant, logs)
             finally:
                 server.destroy()
@@ -191,24 +195,29 @@ def yaml_documents(text: str) -> list[Any]:
 # -- node ----------------------------------------------------------------------------------
 
 def test_node_list_and_info(stack: Stack, listings: dict[str, Any]) -> None:
-    listing = listed(listings, "node", [NODE, f"{NODE}_loop", "/plant_node", f"/{PROBE}"])
+    listing = listed(listings, "node", [NODE, f"{NODE}_intake", f"{NODE}_loop", "/plant_node",
+                                        f"/{PROBE}"])
     names = listing.stdout.splitlines()
     assert names == sorted(names) and not any("_ros2cli" in name for name in names)
-    info, loop, probe, missing = ros2_all(
-        ("node", "info", NODE), ("node", "info", f"{NODE}_loop"), ("node", "info", f"/{PROBE}"),
+    info, intake, loop, probe, missing = ros2_all(
+        ("node", "info", NODE), ("node", "info", f"{NODE}_intake"),
+        ("node", "info", f"{NODE}_loop"), ("node", "info", f"/{PROBE}"),
         ("node", "info", "/no_such_node"))
     assert info.returncode == 0, info.stderr
     lines = info.stdout.splitlines()
     assert lines[0] == NODE and lines[1] == "  Subscribers:"
-    for line in (f"    {NODE}/joint_trajectory: trajectory_msgs/msg/JointTrajectory",
-                 "  Publishers:",
+    for line in ("  Publishers:",
                  "    /diagnostics: diagnostic_msgs/msg/DiagnosticArray",
                  "  Service Servers:",
                  f"    {NODE}/set_parameters: rcl_interfaces/srv/SetParameters",
-                 f"    {NODE}/change_state: lifecycle_msgs/srv/ChangeState",
+                 f"    {NODE}/change_state: lifecycle_msgs/srv/ChangeState"):
+        assert line in lines, info.stdout
+    # the intake process: the trajectory topic, the action server and the verdicts
+    for line in (f"    {NODE}/joint_trajectory: trajectory_msgs/msg/JointTrajectory",
+                 f"    {NODE}/trajectory_status: rbfntsm_msgs/msg/TrajectoryStatus",
                  "  Action Servers:",
                  f"    {NODE}/follow_joint_trajectory: control_msgs/action/FollowJointTrajectory"):
-        assert line in lines, info.stdout
+        assert line in intake.stdout.splitlines(), intake.stdout
     # the control path: joint states in, efforts and controller states out
     for line in ("    /joint_states: sensor_msgs/msg/JointState",
                  f"    {STATE_TOPIC}: control_msgs/msg/JointTrajectoryControllerState",

@@ -260,12 +260,16 @@ def test_the_running_endpoints_have_the_real_packages_type_hashes(cell):
 
     clients = {node_name: node.create_client(GetTypeDescription,
                                              f"/{node_name}/get_type_description")
-               for node_name in ("rbfntsm_controller", "rbfntsm_controller_loop")}
+               for node_name in ("rbfntsm_controller", "rbfntsm_controller_loop",
+                                 "rbfntsm_controller_intake")}
     assert all(client.wait_for_service(timeout_sec=10.0) for client in clients.values())
+    # the control path's node publishes the controller state, the intake process serves
+    # the action, the controller node the query service
+    serving = {"ControllerState": "rbfntsm_controller_loop",
+               "FollowJointTrajectory": "rbfntsm_controller_intake",
+               "QueryTrajectoryState": "rbfntsm_controller"}
     for type_name, type_hash in HASHES.items():
-        # the control path's node publishes the controller state
-        client = clients["rbfntsm_controller_loop" if type_name.endswith("ControllerState")
-                         else "rbfntsm_controller"]
+        client = clients[serving[type_name.rsplit("/", 1)[1].removeprefix("JointTrajectory")]]
         request = GetTypeDescription.Request(type_name=type_name, type_hash=type_hash)
         future = cell.ros.in_spin_thread(lambda r=request, c=client: c.call_async(r))
         wait_for(future.done, 10.0, message=f"the type description of {type_name}")

@@ -40,6 +40,7 @@ from rbfntsm_controller.errors import RbfntsmError
 from rbfntsm_controller.laws import Requirement, laws_requiring
 from rbfntsm_controller.names import (
     CLOCK_TOPIC,
+    CONTROLLER_INTAKE_NODE,
     CONTROLLER_LAW_STATE_TOPIC,
     CONTROLLER_LOOP_NODE,
     CONTROLLER_NODE,
@@ -341,7 +342,7 @@ class LawRun:
         self._wait(executor, "the controller and the recorder",
                    lambda: (monitor.has_subscriber(JOINT_STATES_TOPIC, CONTROLLER_LOOP_NODE)
                             and monitor.has_subscriber(CONTROLLER_TRAJECTORY_TOPIC,
-                                                       CONTROLLER_NODE)
+                                                       CONTROLLER_INTAKE_NODE)
                             and monitor.has_subscriber(JOINT_STATES_TOPIC, RECORDER_NODE)
                             # the recorder keeps the trajectory too (the bag player needs it)
                             and monitor.has_subscriber(CONTROLLER_TRAJECTORY_TOPIC,

@@ -106,9 +106,12 @@ def _stacked(rows: list[Any]) -> np.ndarray:
 
 def trajectory_from_msg(msg: Any) -> JointTrajectory:
     """``trajectory_msgs/JointTrajectory`` (or a :class:`~.trajectory_cdr.ReceivedTrajectory`)
-    -> :class:`JointTrajectory` (not yet checked). Points that all carry the same numbers
-    of values become a :class:`~.trajectory.PointTable`.
+    -> :class:`JointTrajectory` (not yet checked; one already converted passes as it is).
+    Points that all carry the same numbers of values become a
+    :class:`~.trajectory.PointTable`.
     """
+    if isinstance(msg, JointTrajectory):
+        return msg
     if isinstance(msg, ReceivedTrajectory):
         return JointTrajectory(msg.joint_names, msg.points, msg.start_ns)
     names, stamp_ns = tuple(msg.joint_names), stamp_to_ns(msg.header.stamp)

@@ -16,6 +16,9 @@ CONTROLLER_NODE: Final = "rbfntsm_controller"
 CONTROLLER_LOOP_NODE: Final = f"{CONTROLLER_NODE}_loop"
 """The controller's control path, a second node in its process (joint states in, efforts
 out): ``<controller node name>_loop``."""
+CONTROLLER_INTAKE_NODE: Final = f"{CONTROLLER_NODE}_intake"
+"""The controller's trajectory topic, action server and verdicts, a process of its own
+(``<controller node name>_intake``)."""
 PLANT_NODE: Final = "plant_node"
 REFERENCE_NODE: Final = "reference_node"
 RECORDER_NODE: Final = "recorder"

@@ -10,7 +10,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from .errors import ParameterError
-from .names import CONTROLLER_NODE, CONTROLLER_TRAJECTORY_TOPIC
+from .names import CONTROLLER_INTAKE_NODE, CONTROLLER_TRAJECTORY_TOPIC
 from .parameters import ParameterSpec, parse_parameters
 from .references.battery import battery_trajectory, is_battery_reference
 from .trajectory import JointTrajectory, ended_at_rest, paper_trajectory
@@ -39,9 +39,10 @@ REFERENCE_SCHEMA: tuple[ParameterSpec, ...] = (
                   "trajectory_msgs/JointTrajectory topic of the controller", read_only=True),
     ParameterSpec("exit_after_publish", "bool", True,
                   "exit once the trajectory is delivered; false: stay and republish on changes"),
-    ParameterSpec("wait_for_node", "string", CONTROLLER_NODE,
+    ParameterSpec("wait_for_node", "string", CONTROLLER_INTAKE_NODE,
                   "publish once this node subscribes to topic (a recorder listening is not "
-                  "enough); empty: any subscriber"),
+                  "enough; the controller's trajectory topic is its intake's); empty: any "
+                  "subscriber"),
     ParameterSpec("match_timeout", "double", 0.0,
                   "give up when nobody subscribes within this time (0: wait forever)",
                   unit="s", ge=0),

@@ -19,7 +19,7 @@ lateness, so the recorded gaps are kept and no message is sent early to make up.
 
 from __future__ import annotations
 
-from collections.abc import Collection, Iterable, Sequence
+from collections.abc import Collection, Iterable, Mapping, Sequence
 from typing import NamedTuple
 
 from rosbags.interfaces import QosDurability, QosReliability
@@ -55,6 +55,9 @@ PLAYER_SCHEMA: tuple[ParameterSpec, ...] = (
                   read_only=True),
     ParameterSpec("answer_timeout", "double", 1.0, "lockstep: longest wait for an answer",
                   unit="s", gt=0, read_only=True),
+    ParameterSpec("lockstep_verdicts", "string_array", (),
+                  "'topic=answer_topic' pairs: after each message on topic (a trajectory) wait "
+                  "for one on answer_topic (its verdict) too", read_only=True),
 )
 """The bag player node's parameters."""
 
@@ -137,17 +140,23 @@ class PlaybackPacer:
             ("": never wait).
         answer_timeout_ns: the longest wait for an answer, ns; a message left
             unanswered this long is counted in :attr:`unanswered`, and playback goes on.
+        verdicts: more topics whose messages wait, each for a message on its own
+            answer topic (``{trajectory topic: status topic}``).
 
     Times are integer ns on one monotonic clock; the first :meth:`due` call starts
     the playback.
     """
 
     def __init__(self, messages: Iterable[RawBagMessage], *, rate: float,
-                 lockstep_topic: str = "", answer_timeout_ns: int = 1_000_000_000) -> None:
+                 lockstep_topic: str = "", answer_timeout_ns: int = 1_000_000_000,
+                 verdicts: Mapping[str, str] | None = None) -> None:
         if not rate > 0:
             raise BagError(f"rate must be > 0, got {rate}")
         self.rate = rate
         self.lockstep_topic = lockstep_topic
+        # played topic -> the topic of its answer ("": the lockstep topic's, any answer)
+        self._answers = {**(verdicts or {}), **({lockstep_topic: ""} if lockstep_topic else {})}
+        self._awaited = ""
         self.answer_timeout_ns = answer_timeout_ns
         self._messages = iter(messages)
         self._next: RawBagMessage | None = next(self._messages, None)
@@ -176,23 +185,25 @@ class PlaybackPacer:
                 if waited_ns < self.answer_timeout_ns:
                     return Due(tuple(out), self.answer_timeout_ns - waited_ns)
                 self.unanswered += 1
-                self.answered(now_ns)
+                self.answered(now_ns, self._awaited)
             wait_ns = self._due_at(self._next) - now_ns
             if wait_ns > 0:
                 return Due(tuple(out), wait_ns)
             message, self._next = self._next, next(self._messages, None)
             out.append(message)
             self.sent += 1
-            if message.topic == self.lockstep_topic and self._next is not None:
+            if message.topic in self._answers and self._next is not None:
                 self._awaiting_since = now_ns
+                self._awaited = self._answers[message.topic]
                 return Due(tuple(out), self.answer_timeout_ns)
         return Due(tuple(out), None)
 
-    def answered(self, now_ns: int) -> None:
-        """An answer came at ``now_ns``: go on; the schedule shifts by the time it was late
-        (an answer while none is awaited changes nothing).
+    def answered(self, now_ns: int, topic: str = "") -> None:
+        """An answer came at ``now_ns`` (on ``topic``; "": the lockstep topic's answer
+        topic): go on; the schedule shifts by the time it was late (an answer while none
+        is awaited, or not the one awaited, changes nothing).
         """
-        if self._awaiting_since is None:
+        if self._awaiting_since is None or topic != self._awaited:
             return
         if self._next is not None:
             assert self.started_ns is not None, "awaiting an answer: playback has started"

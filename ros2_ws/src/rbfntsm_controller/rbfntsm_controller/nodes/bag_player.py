@@ -27,6 +27,12 @@ Parameters
     so a controller with a depth-1 queue never has a state replaced unread. (The
     recorded timing is the recorder's receive times, whose jitter can put two states
     0.1 ms apart.) The answer subscription is remapped like any topic.
+    ``lockstep_verdicts`` (string[], none): ``topic=answer_topic`` pairs; after each
+    message on topic wait for one on answer_topic as well, e.g.
+    ``/rbfntsm_controller/joint_trajectory=/rbfntsm_controller/trajectory_status``: the
+    next state goes out once the controller has taken the trajectory (its intake is a
+    process of its own, so a trajectory may otherwise reach the control loop a state
+    later than when it was recorded).
 
 Topics are remapped the ROS way: ``--ros-args -r /effort_controller/commands:=/recorded/commands``.
 
@@ -40,6 +46,7 @@ bad parameters or a bag it cannot play, 1 for an error while playing.
 
 from __future__ import annotations
 
+import functools
 import time
 
 from rclpy.duration import Duration
@@ -70,6 +77,14 @@ CANNOT_START_EXIT_CODE = 2
 """Exit code for bad parameters or a bag that cannot be played (1: an error while playing)."""
 
 
+def verdict_pair(entry: str) -> tuple[str, str]:
+    """``"topic=answer_topic"`` -> (topic, answer_topic); BagError if malformed."""
+    topic, sep, answer = entry.partition("=")
+    if not sep or not topic.strip() or not answer.strip():
+        raise BagError(f"lockstep_verdicts entry {entry!r}: expected 'topic=answer_topic'")
+    return topic.strip(), answer.strip()
+
+
 class BagPlayer(Node):
     """Raises BagError (or rclpy's ParameterException) for bad parameters or a bad bag."""
 
@@ -89,7 +104,8 @@ class BagPlayer(Node):
             raise BagError("parameter 'bag' is required")
         connections = bag_connections(path)
         plan = playback_topics(connections, include, exclude, publish_clock)
-        missing = sorted((set(self.wait_for) | ({self.lockstep_topic} - {""}))
+        verdicts = dict(verdict_pair(entry) for entry in settings["lockstep_verdicts"])
+        missing = sorted((set(self.wait_for) | ({self.lockstep_topic} - {""}) | set(verdicts))
                          - {topic.topic for topic in plan})
         if missing:
             raise BagError(f"wait_for_topics / lockstep_topic {missing} are not played")
@@ -99,6 +115,12 @@ class BagPlayer(Node):
             self.create_subscription(message_class(answer_type), answer_topic, self._on_answer,
                                      QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE),
                                      raw=True)
+        types = {c.topic: c.msgtype for c in connections}
+        self._verdict_subs = {answered_topic: self.create_subscription(
+                message_class(types.get(answered_topic, "rbfntsm_msgs/msg/TrajectoryStatus")),
+                answered_topic, functools.partial(self._on_verdict, answered_topic),
+                QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE), raw=True)
+            for answered_topic in set(verdicts.values())}
         self._by_topic = {topic.topic: self.create_publisher(
             message_class(topic.msgtype), topic.topic,
             keep_last_qos(topic.depth, topic.reliable, topic.transient_local)) for topic in plan}
@@ -108,7 +130,7 @@ class BagPlayer(Node):
         first_ns = bag_info(path).start_ns + round(offset * 1e9)
         self._pacer = PlaybackPacer(
             (m for m in read_bag_raw(path, list(self._by_topic)) if m.timestamp_ns >= first_ns),
-            rate=settings["rate"], lockstep_topic=self.lockstep_topic,
+            rate=settings["rate"], lockstep_topic=self.lockstep_topic, verdicts=verdicts,
             answer_timeout_ns=round(settings["answer_timeout"] * 1e9))
         self._created_ns = time.monotonic_ns()
         self._playing_since = 0.0  # time.monotonic() once the subscribers came
@@ -123,6 +145,9 @@ class BagPlayer(Node):
     def _on_answer(self, _data: bytes) -> None:
         self._pacer.answered(time.monotonic_ns())
 
+    def _on_verdict(self, topic: str, _data: bytes) -> None:
+        self._pacer.answered(time.monotonic_ns(), topic)
+
     def play(self) -> float | None:
         """Publish what is due (once every ``wait_for_topics`` topic has a subscriber);
         the longest wait until more may be, s (None: done). Raises BagError when the
@@ -133,6 +158,9 @@ class BagPlayer(Node):
         if self._pacer.started_ns is None:
             waiting = [topic for topic in self.wait_for
                        if self._by_topic[topic].get_subscription_count() == 0]
+            # a verdict published before its publisher matched ours would never come
+            waiting += [f"{topic} (its publisher)" for topic, sub in self._verdict_subs.items()
+                        if sub.get_publisher_count() == 0]
             if not ready_to_start(waiting, time.monotonic_ns() - self._created_ns,
                                   self.wait_timeout):
                 return WAIT_POLL_S

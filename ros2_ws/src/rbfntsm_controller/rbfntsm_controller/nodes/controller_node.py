@@ -27,35 +27,40 @@ configures and activates itself, so ``ros2 run`` just works.
 
 The control path runs in a thread of its own (:mod:`.control_loop`); this node's
 callbacks (trajectories, goals, parameters, services) prepare their work here and
-hand the constant-time rest to it. No control logic here: the session
-(:class:`~rbfntsm_controller.session.ControllerSession`) decides, as in replay.
+hand the constant-time rest to it. The trajectory topic, the action server and the
+status topic are served by a second process, the intake (:mod:`.intake_node`,
+``<name>_intake``): rclpy's deserialisation of a goal holds the interpreter, and in
+this process that would delay the control loop. The intake sends each trajectory
+and goal as arrays; they are checked and prepared here. No control logic here: the
+session (:class:`~rbfntsm_controller.session.ControllerSession`) decides, as in
+replay.
 """
 
 from __future__ import annotations
 
 import queue
 import time
+from collections import OrderedDict
 from collections.abc import Sequence
-from typing import Any
 
 import rclpy.logging
-from control_msgs.action import FollowJointTrajectory
 from control_msgs.srv import QueryTrajectoryState
 from diagnostic_msgs.msg import DiagnosticArray
-from rbfntsm_msgs.msg import TrajectoryStatus as TrajectoryStatusMsg
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
 from std_msgs.msg import String
-from trajectory_msgs.msg import JointTrajectory as JointTrajectoryMsg
 
 from ..conversions import stamp_to_ns
-from ..errors import InputError, ParameterError, RbfntsmError, TrajectoryError
+from ..errors import ParameterError, RbfntsmError
 from ..execution import GoalEvent, Outcome
 from ..names import (
     CONTROLLER_NODE,
     CONTROLLER_STATE,
+    FOLLOW_JOINT_TRAJECTORY,
     LAW_STATE,
     PARAMETERS,
     QUERY_STATE,
@@ -63,24 +68,32 @@ from ..names import (
     TRAJECTORY_STATUS,
 )
 from ..params import ControllerParams, controller_schema, from_parameters
-from ..session import ControllerSession, PreparedGoal, check_trajectory_sizes
+from ..session import ControllerSession, PreparedGoal
 from ..trajectory_status import TrajectoryStatus
 from . import gc_pauses, middleware
 from .control_loop import ControlLoop, LoopTopics
 from .controller_diagnostics import DIAGNOSTICS_TOPIC, diagnostic_array, health_status
-from .controller_messages import doubles, status_message
+from .controller_messages import doubles
+from .intake_link import (
+    Feedback,
+    GoalsEnded,
+    Request,
+    StartRequest,
+    TrajectoryRequest,
+)
+from .intake_process import IntakeProcess
 from .runner import run_node
 from .schema_parameters import declared_values, fill_unset_parameters
-from .trajectory_action import TrajectoryActionServer
-from .trajectory_intake import TrajectoryCodec, trajectory_sizes
 
-EVENTS_PERIOD_S = 0.01
-"""How often the goals the control loop ended are finished and logged, s."""
+INTAKE_PERIOD_S = 0.005
+"""How often the intake's requests are taken and the goals the control loop ended
+are finished and logged, s."""
 JOB_TIMEOUT_S = 5.0
+PREPARED_GOALS = 8
+"""Goals prepared and not yet started that are kept (a goal starts right after it
+is accepted; more would be a client that never completes the handshake)."""
 
-RELIABLE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-# Late joiners (`ros2 topic echo`, send_trajectory, a recorder) get the last verdict
-# and the parameters in effect.
+# Late joiners (`ros2 topic echo`, a recorder) get the parameters in effect.
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
@@ -104,23 +117,22 @@ class ControllerNode(LifecycleNode):
         self._loop: ControlLoop | None = None
         self._configure_error = ""
         self._events: queue.SimpleQueue[GoalEvent] = queue.SimpleQueue()
-        self._codec = TrajectoryCodec()
+        self._prepared: OrderedDict[int, PreparedGoal] = OrderedDict()
 
-        self._status_pub = self.create_publisher(TrajectoryStatusMsg, f"~/{TRAJECTORY_STATUS}",
-                                                 LATCHED_QOS)
         self._parameters_pub = self.create_publisher(String, f"~/{PARAMETERS}", LATCHED_QOS)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
-        # raw: sized and decoded here in Python, not by rclpy in C (see trajectory_intake)
-        self.create_subscription(JointTrajectoryMsg, f"~/{TRAJECTORY}", self._on_trajectory,
-                                 RELIABLE_QOS, raw=True)
-        self._action = TrajectoryActionServer(
-            self, self, report=self._report, monitor_rate=self._params["action_monitor_rate"])
         self.create_service(QueryTrajectoryState, f"~/{QUERY_STATE}", self._on_query_state)
-        self.create_timer(EVENTS_PERIOD_S, self._finish_events)
+        self._intake = IntakeProcess(self._intake_settings(), logger=self.get_logger())
+        # steady: the intake's requests are taken while sim time stands still (a bag's
+        # pre-roll holds /clock until the trajectory is taken)
+        self.create_timer(INTAKE_PERIOD_S, self._take_intake,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.create_timer(1.0 / self._params["action_monitor_rate"], self._send_feedback)
         self.create_timer(self._params["diagnostics_period"], self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         if self._params["autostart"]:
             if self.trigger_configure() is not SUCCESS:
+                self._intake.stop()
                 raise ParameterError(self._configure_error)
             self.trigger_activate()
         else:
@@ -207,8 +219,10 @@ class ControllerNode(LifecycleNode):
     def stop(self) -> None:
         """Zero effort, as JointGroupEffortController on deactivation; call before shutdown."""
         if not self.context.ok():  # shut down from outside: nothing can be published
+            self._intake.stop()
             return
         self._deactivate("controller stopped: zero effort", "stopped")
+        self._intake.stop()  # after the goals' ends went to it
         self._shutdown_loop()
 
     # -- what the control loop ended ---------------------------------------------------
@@ -227,8 +241,9 @@ class ControllerNode(LifecycleNode):
                 self.get_logger().info(line)
             else:
                 self.get_logger().warning(line)
-        if events:
-            self._action.finish(events)
+        ended = tuple(event for event in events if event.goal_id)
+        if ended:
+            self._intake.send(GoalsEnded(ended))
 
     def _publish_diagnostics(self) -> None:
         session = self._session
@@ -247,46 +262,83 @@ class ControllerNode(LifecycleNode):
         return TrajectoryStatus(False, f"the controller is {self.lifecycle_state}, not active",
                                 now_ns)
 
-    def _on_trajectory(self, raw: bytes) -> None:
-        now_ns = self._now_ns()
+    def _intake_settings(self) -> dict[str, object]:
+        return {
+            "name": f"{self.get_name()}_intake", "namespace": self.get_namespace(),
+            "trajectory_topic": self.resolve_topic_name(f"~/{TRAJECTORY}"),
+            "action": self.resolve_topic_name(f"~/{FOLLOW_JOINT_TRAJECTORY}"),
+            "status_topic": self.resolve_topic_name(f"~/{TRAJECTORY_STATUS}"),
+            "use_sim_time": bool(self.get_parameter("use_sim_time").value),
+            **{key: self._params[key] for key in ("max_trajectory_points",
+                                                  "max_trajectory_joints",
+                                                  "action_monitor_rate")}}
+
+    def _take_intake(self) -> None:
+        if self._intake.lost():
+            self._intake_lost()
+        for seq, request in self._intake.requests():
+            self._intake.reply(seq, self._answer(seq, request))
+        self._finish_events()
+
+    def _intake_lost(self) -> None:
+        """The goals the intake served have no client any more: the one executed is
+        canceled (the arm holds its measured position).
+        """
+        session, loop = self._session, self._loop
+        self._prepared.clear()
+        if session is None or loop is None:
+            return
+        goal_id = session.active_goal
+        if goal_id is not None and loop.run(lambda: session.cancel(goal_id), JOB_TIMEOUT_S):
+            self.get_logger().warning(f"goal {goal_id[:8]} canceled, holding the measured "
+                                      "position: its action server went with the intake")
+
+    def _answer(self, seq: int, request: Request) -> TrajectoryStatus | None:
+        if isinstance(request, TrajectoryRequest):
+            return self._take_trajectory(seq, request)
+        if isinstance(request, StartRequest):
+            prepared = self._prepared.pop(request.token, None)
+            status = (self.start_goal(prepared, request.goal_id) if prepared is not None else
+                      TrajectoryStatus(False, "the goal's preparation was dropped: more than "
+                                       f"{PREPARED_GOALS} goals were prepared since",
+                                       self._now_ns(), code="INVALID_GOAL"))
+            self._log_verdict(status, "goal", request.goal_id)
+            return status
+        cancel = self.cancel_goal(request.goal_id)
+        if cancel is not None:
+            self._log_verdict(cancel, "cancel", request.goal_id)
+        return cancel
+
+    def _take_trajectory(self, seq: int, request: TrajectoryRequest) -> TrajectoryStatus:
+        """Check a trajectory and start it (topic), or prepare a goal under ``seq``, as of
+        its receipt (the time replay gives it: the status's stamp).
+        """
+        now_ns = request.received_ns
+        topic = request.source == "topic"
         status = self._not_ready(now_ns)
-        trajectory, points = None, 0
         if status is None:
             assert self._session is not None and self._loop is not None
             session = self._session
-            try:
-                sizes = trajectory_sizes(raw, max_names=self._params["max_trajectory_joints"])
-                points = sizes.points
-                check_trajectory_sizes(sizes.points, sizes.names, sizes.longest_name,
-                                       self._params)
-                trajectory = self._codec.decode(raw)
-            except (TrajectoryError, InputError) as exc:
-                status = TrajectoryStatus(False, str(exc), now_ns,
-                                          code=getattr(exc, "code", "INVALID_GOAL"),
+            if request.error is not None:
+                reason, code = request.error
+                status = TrajectoryStatus(False, reason, now_ns, code=code,
                                           after_state_ns=session.last_state_ns)
             else:
-                prepared = session.prepare_trajectory(trajectory, now_ns)
-                if isinstance(prepared, PreparedGoal):
+                prepared = session.prepare_trajectory(request.trajectory, now_ns,
+                                                      goal=request.goal)
+                if not isinstance(prepared, PreparedGoal):
+                    status = prepared
+                elif topic:
                     status = self._loop.run(lambda: session.start_trajectory(prepared),
                                             JOB_TIMEOUT_S)
                 else:
-                    status = prepared
-        if trajectory is None:
-            trajectory = self._codec.empty_trajectory()
-        self._status_pub.publish(self._codec.encode_status(status, trajectory, source="topic",
-                                                           points=points))
-        self._log_verdict(status, "trajectory", "")
-
-    # the action server's GoalController
-
-    def prepare_goal(self, goal: FollowJointTrajectory.Goal) -> PreparedGoal | TrajectoryStatus:
-        """Check and prepare a goal now (main thread); the rejection if it is one."""
-        now_ns = self._now_ns()
-        status = self._not_ready(now_ns)
-        if status is not None:
-            return status
-        assert self._session is not None
-        return self._session.prepare_trajectory(goal.trajectory, now_ns, goal=goal)
+                    self._prepared[seq] = prepared
+                    while len(self._prepared) > PREPARED_GOALS:
+                        self._prepared.popitem(last=False)
+                    status = prepared.status
+        if topic or not status.accepted:  # an accepted goal is logged when it starts
+            self._log_verdict(status, "trajectory" if topic else "goal", "")
+        return status
 
     def start_goal(self, prepared: PreparedGoal, goal_id: str) -> TrajectoryStatus:
         """Run a prepared goal in the control loop; its final status."""
@@ -307,16 +359,13 @@ class ControllerNode(LifecycleNode):
         return TrajectoryStatus(True, "canceled: holding the measured position", self._now_ns(),
                                 after_state_ns=session.last_state_ns)
 
-    def goal_feedback(self) -> FollowJointTrajectory.Feedback | None:
-        """The latest step's feedback, None before the first."""
-        return None if self._loop is None else self._loop.feedback()
-
-    def _report(self, status: TrajectoryStatus, trajectory: JointTrajectoryMsg | None, *,
-                source: str, goal_id: str = "", goal: Any = None) -> None:
-        """Publish a verdict on a goal or a cancel on ``~/trajectory_status`` and log it."""
-        self._status_pub.publish(status_message(status, trajectory, source=source,
-                                                goal_id=goal_id, goal=goal))
-        self._log_verdict(status, {"action": "goal", "cancel": "cancel"}[source], goal_id)
+    def _send_feedback(self) -> None:
+        session, loop = self._session, self._loop
+        if session is None or loop is None or session.active_goal is None:
+            return
+        feedback = loop.feedback()
+        if feedback is not None:
+            self._intake.send(Feedback(serialize_message(feedback)))
 
     def _log_verdict(self, status: TrajectoryStatus, what: str, goal_id: str) -> None:
         if not status.accepted:

@@ -1,11 +1,12 @@
 """``~/follow_joint_trajectory``: the FollowJointTrajectory action server MoveIt drives.
 
-Glue between rclpy's ActionServer and the controller's session, which decides
-everything (joint_trajectory_controller's semantics):
+It runs in the controller's intake process (:mod:`.intake_node`): glue between
+rclpy's ActionServer there and the controller's session, which decides everything
+(joint_trajectory_controller's semantics) in the controller's process:
 
-- goal callback (main thread): a goal is rejected for whatever would reject a topic
-  trajectory, and the verdict published; an accepted goal is prepared there, off the
-  control path;
+- goal callback: a goal is rejected for whatever would reject a topic trajectory, and
+  the verdict published; an accepted goal is prepared by the controller, off its
+  control path, and known here by a token;
 - accepted: the prepared trajectory starts in the control loop (constant time) and
   replaces the running one (a goal being executed ends, preempted); its tolerances
   override the defaults;
@@ -16,8 +17,8 @@ everything (joint_trajectory_controller's semantics):
   position;
 - feedback (desired, actual, error) at ``action_monitor_rate``.
 
-rclpy deserialises a goal in C before the goal callback: a goal at the size bounds
-holds the interpreter for that time (docs/benchmarks.md has the figures).
+rclpy deserialises a goal in C before the goal callback, with the interpreter held
+(9 ms per 1000 points): why this server is not in the controller's process.
 """
 
 from __future__ import annotations
@@ -33,8 +34,6 @@ from rclpy.node import Node
 from rclpy.task import Future
 
 from ..execution import GoalEvent, Outcome
-from ..names import FOLLOW_JOINT_TRAJECTORY
-from ..session import PreparedGoal
 from ..trajectory_status import TrajectoryStatus
 from . import gc_pauses
 
@@ -49,11 +48,13 @@ StatusSink = Callable[..., None]
 class GoalController(Protocol):
     """What the server needs of the controller node."""
 
-    def prepare_goal(self, goal: FollowJointTrajectory.Goal) -> PreparedGoal | TrajectoryStatus:
-        """Check and prepare a goal at the current time (main thread)."""
+    def prepare_goal(self, goal: FollowJointTrajectory.Goal) -> int | TrajectoryStatus:
+        """Check and prepare a goal at the current time: a token for
+        :meth:`start_goal`, or the rejection.
+        """
 
-    def start_goal(self, prepared: PreparedGoal, goal_id: str) -> TrajectoryStatus:
-        """Run a prepared goal in the control loop; its final status."""
+    def start_goal(self, token: int, goal_id: str) -> TrajectoryStatus:
+        """Run the goal prepared under ``token`` in the control loop; its final status."""
 
     def cancel_goal(self, goal_id: str) -> TrajectoryStatus | None:
         """Cancel the goal if it is the one executed (its status), else None."""
@@ -75,16 +76,17 @@ class TrajectoryActionServer:
         controller: its goal interface (:class:`GoalController`).
         report: publishes and logs each verdict (:data:`StatusSink`).
         monitor_rate: feedback rate, Hz.
+        name: the action's name (absolute: the controller's, not this node's).
     """
 
     def __init__(self, node: Node, controller: GoalController, *, report: StatusSink,
-                 monitor_rate: float) -> None:
+                 monitor_rate: float, name: str) -> None:
         self._controller = controller
         self._report = report
         self._running: dict[str, tuple[ServerGoalHandle, Future]] = {}
-        self._prepared: dict[int, PreparedGoal] = {}
+        self._prepared: dict[int, int] = {}  # id(goal) -> the controller's token
         self._server = ActionServer(
-            node, FollowJointTrajectory, f"~/{FOLLOW_JOINT_TRAJECTORY}",
+            node, FollowJointTrajectory, name,
             execute_callback=self._never_called, goal_callback=self._on_goal,
             handle_accepted_callback=self._on_accepted, cancel_callback=self._on_cancel,
             result_timeout=RESULT_TIMEOUT_S)
@@ -104,7 +106,7 @@ class TrajectoryActionServer:
     def _on_goal(self, goal: FollowJointTrajectory.Goal) -> GoalResponse:
         gc_pauses.freeze_new()  # rclpy's objects of this goal: never scanned (gc_pauses)
         prepared = self._controller.prepare_goal(goal)
-        if isinstance(prepared, PreparedGoal):
+        if not isinstance(prepared, TrajectoryStatus):
             self._prepared[id(goal)] = prepared
             return GoalResponse.ACCEPT
         self._report(prepared, goal.trajectory, source="action", goal_id="", goal=goal)
@@ -116,7 +118,7 @@ class TrajectoryActionServer:
         if prepared is None:  # not the object the goal callback saw: prepare it again
             prepared = self._controller.prepare_goal(goal)
         done = Future()
-        if isinstance(prepared, PreparedGoal):
+        if not isinstance(prepared, TrajectoryStatus):
             status = self._controller.start_goal(prepared, key)
         else:  # the goal was fine a moment ago (the clock moved on: it now ends in the past)
             status = prepared

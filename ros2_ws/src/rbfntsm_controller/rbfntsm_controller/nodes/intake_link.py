@@ -1,0 +1,212 @@
+"""The controller process and its intake process: what they say over a socket pair.
+
+Trajectories and goals are taken in a process of their own (:mod:`.intake_node`):
+rclpy deserialises a FollowJointTrajectory goal in C with the interpreter held (9 ms
+per 1000 points), and a thread of the controller's process doing that delays the
+control loop's thread by as much. The intake decodes each message into arrays and
+sends the controller only values (below), pickled over a private socket pair it
+inherited. The controller decides (prepare, start, cancel) and answers; the intake
+publishes the verdict, and the controller tells it when goals end and what the
+feedback is.
+
+Either side sees the other's exit as the end of the link (EOF): the intake exits,
+the controller starts a new intake.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import pickle
+import queue
+import socket
+import threading
+from dataclasses import dataclass
+from multiprocessing.connection import Connection
+from typing import Any, NamedTuple
+
+from ..execution import GoalEvent
+from ..trajectory import JointTrajectory
+from ..trajectory_status import TrajectoryStatus
+
+REPLY_TIMEOUT_S = 5.0
+"""How long the intake waits for the controller's verdict before rejecting, s."""
+
+
+class ToleranceEntry(NamedTuple):
+    """One ``control_msgs/JointTolerance`` (fields by name, as the session reads them)."""
+
+    name: str
+    position: float
+    velocity: float
+    acceleration: float
+
+
+class DurationFields(NamedTuple):
+    """A ``builtin_interfaces/Duration``'s fields."""
+
+    sec: int
+    nanosec: int
+
+
+class NoMultiDof(NamedTuple):
+    """An empty ``multi_dof_trajectory`` (the intake refuses goals with one)."""
+
+    points: tuple[()] = ()
+    joint_names: tuple[()] = ()
+
+
+class GoalFields(NamedTuple):
+    """What of a FollowJointTrajectory goal the session reads besides its trajectory."""
+
+    path_tolerance: tuple[ToleranceEntry, ...]
+    goal_tolerance: tuple[ToleranceEntry, ...]
+    goal_time_tolerance: DurationFields
+    multi_dof_trajectory: NoMultiDof = NoMultiDof()
+
+
+# -- intake -> controller --------------------------------------------------------------
+
+@dataclass(frozen=True)
+class TrajectoryRequest:
+    """A trajectory (``source`` "topic": check and start it) or a goal ("action":
+    check and prepare it, to be started by a :class:`StartRequest`).
+
+    ``trajectory`` is the decoded message, not yet checked, or None when ``error``
+    (reason, result code) says why the intake could not take it (too big, undecodable,
+    multi-DOF).
+    """
+
+    source: str
+    received_ns: int
+    """The intake's clock when it came (ROS time, sim time too): the session's now."""
+    trajectory: JointTrajectory | None
+    points: int
+    error: tuple[str, str] | None = None
+    goal: GoalFields | None = None
+
+
+@dataclass(frozen=True)
+class StartRequest:
+    """Start the goal prepared under request ``token``, as goal ``goal_id`` (hex)."""
+
+    token: int
+    goal_id: str
+
+
+@dataclass(frozen=True)
+class CancelRequest:
+    """Cancel goal ``goal_id`` if it is the one executed."""
+
+    goal_id: str
+
+
+Request = TrajectoryRequest | StartRequest | CancelRequest
+
+
+# -- controller -> intake --------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Reply:
+    """The answer to request ``seq``: a TrajectoryStatus, or None (a cancel refused)."""
+
+    seq: int
+    status: TrajectoryStatus | None
+
+
+@dataclass(frozen=True)
+class GoalsEnded:
+    """Goals the control loop ended (oldest first)."""
+
+    events: tuple[GoalEvent, ...]
+
+
+@dataclass(frozen=True)
+class Feedback:
+    """The latest step's FollowJointTrajectory feedback, serialised (CDR)."""
+
+    cdr: bytes
+
+
+class Link:
+    """One end of the socket pair: pickled values out, a reader thread for what comes in.
+
+    Args:
+        sock: this end.
+        name: the reader thread's name.
+    """
+
+    def __init__(self, sock: socket.socket, *, name: str) -> None:
+        self._sock = sock  # kept to shut down: that ends a read blocked in the reader
+        self._connection = Connection(os.dup(sock.fileno()))
+        self._send_lock = threading.Lock()
+        self._seq = itertools.count(1)
+        self._waiting: dict[int, tuple[threading.Event, list[Reply]]] = {}
+        self._waiting_lock = threading.Lock()
+        self.incoming: queue.SimpleQueue[Any] = queue.SimpleQueue()
+        """What came that is not a reply (``(seq, request)`` at the controller)."""
+        self.closed = threading.Event()
+        self._reader = threading.Thread(target=self._read, name=name, daemon=True)
+        self._reader.start()
+
+    def send(self, value: Any) -> None:
+        """Send one value; ignored once the link is closed."""
+        data = pickle.dumps(value, protocol=pickle.HIGHEST_PROTOCOL)
+        with self._send_lock:
+            if self.closed.is_set():
+                return
+            try:
+                self._connection.send_bytes(data)
+            except OSError:
+                self.closed.set()
+
+    def request(self, value: Request, timeout: float = REPLY_TIMEOUT_S) -> Reply:
+        """Send a request and wait for its reply; TimeoutError if none comes in time or
+        the link closes first.
+        """
+        seq = next(self._seq)
+        done, slot = threading.Event(), list[Reply]()
+        with self._waiting_lock:
+            self._waiting[seq] = (done, slot)
+        try:
+            self.send((seq, value))
+            if not done.wait(timeout) or not slot:
+                raise TimeoutError("the controller did not answer" if not self.closed.is_set()
+                                   else "the controller has gone")
+            return slot[0]
+        finally:
+            with self._waiting_lock:
+                self._waiting.pop(seq, None)
+
+    def close(self) -> None:
+        """Close this end (the other side sees EOF)."""
+        with self._send_lock:
+            self.closed.set()
+            try:
+                self._sock.shutdown(socket.SHUT_RDWR)
+            except OSError:
+                pass  # the other end went first
+            self._sock.close()
+        self._reader.join(timeout=1.0)
+
+    def _read(self) -> None:
+        try:
+            while True:
+                value = pickle.loads(self._connection.recv_bytes())
+                if isinstance(value, Reply):
+                    with self._waiting_lock:
+                        waiting = self._waiting.get(value.seq)
+                    if waiting is not None:
+                        waiting[1].append(value)
+                        waiting[0].set()
+                else:
+                    self.incoming.put(value)
+        except (EOFError, OSError):
+            pass
+        finally:
+            with self._send_lock:
+                self.closed.set()
+                self._connection.close()
+            with self._waiting_lock:
+                for done, _ in self._waiting.values():
+                    done.set()
