@@ -11,12 +11,16 @@ ping-pong runs quiet, then while a second process floods the controller with:
 - ``trajectories``: valid 10000-point trajectories on ``~/joint_trajectory`` (the size
   bound: each is decoded, checked and prepared, then replaces the last), 5 per s;
 - ``oversized``: 100k-point trajectories (rejected from their size), 5 per s;
-- ``goals``: 1000-point FollowJointTrajectory goals, 5 per s (rclpy deserialises a goal
-  in C, holding the interpreter: the known limit).
+- ``goals``: 1000-point FollowJointTrajectory goals, 5 per s (taken by the controller's
+  intake process, which rclpy's C deserialisation of each goal holds for 9 ms).
 
 It prints the round trip's median, p99 and max for each phase, and the delay the
 flood adds (p99 above the quiet run's), for the controller and, under the same floods,
 for round_trip.py's bare rclpy node (what any rclpy node on this machine suffers).
+The round trip includes this process's own wait for a core; so, from a controller
+started for each phase, it also prints what the controller logs at its stop: how old
+each joint state was when its callback began (its stamp, the wall clock just before it
+was published, to the callback's start), the delay the issue bounds at 1 ms.
 Figures: docs/benchmarks.md.
 """
 
@@ -25,6 +29,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
+import re
 import subprocess
 import sys
 import time
@@ -183,6 +188,10 @@ def main() -> int:
     parser.add_argument("--thread-priority", type=int, default=0,
                         help="the controller's thread_priority (SCHED_FIFO for its control "
                              "loop and Fast DDS's threads), and the bare node's; 0: ordinary")
+    parser.add_argument("--floods", nargs="+", choices=FLOODS, default=list(FLOODS),
+                        help="the floods to run (after the quiet phase)")
+    parser.add_argument("--answerers", nargs="+", choices=("controller", "bare"),
+                        default=["controller", "bare"], help="who answers, in turn")
     parser.add_argument("--flood", choices=FLOODS, help=argparse.SUPPRESS)
     parser.add_argument("--serve-bare", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -200,12 +209,27 @@ def main() -> int:
     os.environ.update(env)
     rclpy.init()
     rows = []
+    ages: dict[str, tuple[float, float, float] | None] = {}
     try:
-        for name in ("controller", "bare"):
+        for name in args.answerers:
+            if name == "controller":  # a controller per phase: its log has the state ages
+                for phase in ("quiet", *args.floods):
+                    answerer = subprocess.Popen(answerer_command(name, args.thread_priority),
+                                                env=env, stdout=subprocess.DEVNULL,
+                                                stderr=subprocess.PIPE, text=True)
+                    try:
+                        wait_for_intake()
+                        figures = measure(phase, args.steps, env)
+                    finally:
+                        answerer.terminate()
+                        log = answerer.communicate(timeout=20)[1]
+                    ages[phase] = state_ages(log)
+                    rows.append((name, phase, *figures))
+                continue
             answerer = subprocess.Popen(answerer_command(name, args.thread_priority), env=env,
                                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
             try:
-                for phase in ("quiet", *FLOODS):
+                for phase in ("quiet", *args.floods):
                     rows.append((name, phase, *measure(phase, args.steps, env)))
             finally:
                 answerer.terminate()
@@ -218,7 +242,47 @@ def main() -> int:
     for name, phase, median, p99, peak in rows:
         print(f"{name:<12}{phase:<14}{median:>10.0f}{p99:>10.0f}{peak:>10.0f}"
               f"{p99 - quiet[name]:>11.0f}")
+    if ages:
+        # inside the controller's process: the state's stamp (the driver's wall clock just
+        # before it published) to the start of its callback, i.e. transport plus any wait
+        # for the control loop's turn; 50 us bins
+        print(f"\n{'controller: state age at the callback':<40}{'median us':>10}{'p99 us':>10}"
+              f"{'max us':>10}{'p99 added':>11}")
+        base = ages.get("quiet")
+        for phase, figures in ages.items():
+            if figures is None:
+                print(f"{phase:<40}{'(not in the log)':>30}")
+                continue
+            added = figures[1] - base[1] if base else float("nan")
+            print(f"{phase:<40}{figures[0]:>10.0f}{figures[1]:>10.0f}{figures[2]:>10.0f}"
+                  f"{added:>11.0f}")
     return 0
+
+
+def wait_for_intake(timeout: float = 60.0) -> None:
+    """Until the controller's intake process serves the trajectory topic and the action
+    (a flood before would reach nobody).
+    """
+    import rclpy
+    from rclpy.node import Node
+
+    node = Node("callback_delay_watch")
+    try:
+        deadline = time.monotonic() + timeout
+        while not (node.count_subscribers("/rbfntsm_controller/joint_trajectory")
+                   and node.count_publishers(
+                       "/rbfntsm_controller/follow_joint_trajectory/_action/feedback")):
+            assert time.monotonic() < deadline, "the controller's intake did not come up"
+            rclpy.spin_once(node, timeout_sec=0.1)
+    finally:
+        node.destroy_node()
+
+
+def state_ages(log: str) -> tuple[float, float, float] | None:
+    """(median, p99, max) us of the controller's "state age at the callback" log line."""
+    found = re.search(r"state age at the callback median (\d+) us, p99 (\d+) us, max (\d+) us",
+                      log)
+    return None if found is None else (float(found[1]), float(found[2]), float(found[3]))
 
 
 def measure(phase: str, steps: int, env: dict[str, str]) -> tuple[float, float, float]:

@@ -104,17 +104,13 @@ class ControllerCore:
         """``trajectory`` checked with joint_trajectory_controller's rules as the parameters
         set them, in ``joints`` order; TrajectoryError if rejected. Changes nothing.
         """
-        return accept_trajectory(
-            trajectory, self.joints, now_ns,
-            allow_partial_joints=self.params["allow_partial_joints_goal"],
-            allow_nonzero_end_velocity=self.params["allow_nonzero_velocity_at_trajectory_end"])
+        return accept_with(self.params, trajectory, now_ns)
 
     def prepare(self, trajectory: JointTrajectory, now_ns: int) -> PreparedTrajectory:
         """:meth:`accept`, and the trajectory's pieces computed; changes nothing (a caller
-        may run it off the control path).
+        may run it off the control path: :func:`prepare_with`).
         """
-        accepted = self.accept(trajectory, now_ns)
-        return PreparedTrajectory(accepted, trajectory_segments(accepted))
+        return prepare_with(self.params, trajectory, now_ns)
 
     def start(self, prepared: PreparedTrajectory) -> None:
         """Run a prepared trajectory (it replaces the old one), joined from the latest
@@ -216,3 +212,23 @@ class ControllerCore:
 def _at_rest(position: np.ndarray) -> Reference:
     zeros = np.zeros(len(position))
     return Reference(np.array(position, dtype=float), zeros, zeros.copy())
+
+
+def accept_with(params: ControllerParams, trajectory: JointTrajectory,
+                now_ns: int) -> JointTrajectory:
+    """``trajectory`` checked with joint_trajectory_controller's rules as ``params`` set
+    them, in ``params.joints`` order; TrajectoryError if rejected.
+    """
+    return accept_trajectory(
+        trajectory, params.joints, now_ns,
+        allow_partial_joints=params["allow_partial_joints_goal"],
+        allow_nonzero_end_velocity=params["allow_nonzero_velocity_at_trajectory_end"])
+
+
+def prepare_with(params: ControllerParams, trajectory: JointTrajectory,
+                 now_ns: int) -> PreparedTrajectory:
+    """:func:`accept_with`, and the trajectory's pieces computed: needs nothing of a
+    running controller but its parameters (the intake process prepares with it).
+    """
+    accepted = accept_with(params, trajectory, now_ns)
+    return PreparedTrajectory(accepted, trajectory_segments(accepted))

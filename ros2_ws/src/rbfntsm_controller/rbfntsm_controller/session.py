@@ -40,7 +40,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from .conversions import JointStateReader, trajectory_from_msg
-from .core import ControllerCore, CoreOutput, PreparedTrajectory
+from .core import ControllerCore, CoreOutput, PreparedTrajectory, prepare_with
 from .errors import InputError, NonFiniteOutputError, ParameterError, RbfntsmError, TrajectoryError
 from .execution import Execution, GoalEvent, Outcome
 from .joint_state_cdr import JointStateCdrReader
@@ -447,34 +447,10 @@ class ControllerSession:
                            ) -> PreparedGoal | TrajectoryStatus:
         """Check a trajectory (sizes first, then joint_trajectory_controller's rules) and
         compute its pieces, changing nothing: a :class:`PreparedGoal`, or the rejection.
-        Safe to call off the control path.
+        Safe to call off the control path (:func:`prepare_trajectory`).
         """
-        try:
-            names = msg.joint_names
-            few = len(names) <= self.params["max_trajectory_joints"]
-            check_trajectory_sizes(len(msg.points), len(names),
-                                   max(map(len, names), default=0) if few else 0, self.params)
-            if now_ns == 0:
-                raise TrajectoryError("the clock has not started (use_sim_time and no /clock "
-                                      "yet): cannot tell when the trajectory starts")
-            tolerances = Tolerances.from_params(self.params)
-            if goal is not None:
-                if len(goal.multi_dof_trajectory.points) or len(
-                        goal.multi_dof_trajectory.joint_names):
-                    raise TrajectoryError("multi-DOF trajectories are not supported")
-                tolerances = tolerances.with_goal(
-                    self.params.joints, goal.path_tolerance, goal.goal_tolerance,
-                    goal.goal_time_tolerance.sec + goal.goal_time_tolerance.nanosec * 1e-9)
-            prepared = self.core.prepare(trajectory_from_msg(msg), now_ns)
-        except RbfntsmError as exc:
-            return TrajectoryStatus(False, str(exc), now_ns,
-                                    code=getattr(exc, "code", "INVALID_GOAL"),
-                                    after_state_ns=self.last_state_ns)
-        accepted = prepared.trajectory
-        status = TrajectoryStatus(True, "", now_ns, accepted.joint_names, len(accepted.points),
-                                  accepted.points[-1].time, accepted.start_ns,
+        return prepare_trajectory(self.params, msg, now_ns, goal=goal,
                                   after_state_ns=self.last_state_ns)
-        return PreparedGoal(status, prepared, tolerances)
 
     def start_trajectory(self, prepared: PreparedGoal, *, goal_id: Any = None
                          ) -> TrajectoryStatus:
@@ -530,6 +506,40 @@ class ControllerSession:
                              "is a torque step")
         self.core.retune(retune.params)  # builds the law: its checks apply too
         return retune.params
+
+
+def prepare_trajectory(params: ControllerParams, msg: Any, now_ns: int, *, goal: Any = None,
+                       after_state_ns: int = 0) -> PreparedGoal | TrajectoryStatus:
+    """What :meth:`ControllerSession.prepare_trajectory` gives, from the parameters alone
+    (``after_state_ns``: the stamp of the last state stepped on, for the verdict).
+
+    A FollowJointTrajectory ``goal`` (fields by name) brings its tolerances.
+    """
+    try:
+        names = msg.joint_names
+        few = len(names) <= params["max_trajectory_joints"]
+        check_trajectory_sizes(len(msg.points), len(names),
+                               max(map(len, names), default=0) if few else 0, params)
+        if now_ns == 0:
+            raise TrajectoryError("the clock has not started (use_sim_time and no /clock "
+                                  "yet): cannot tell when the trajectory starts")
+        tolerances = Tolerances.from_params(params)
+        if goal is not None:
+            if len(goal.multi_dof_trajectory.points) or len(
+                    goal.multi_dof_trajectory.joint_names):
+                raise TrajectoryError("multi-DOF trajectories are not supported")
+            tolerances = tolerances.with_goal(
+                params.joints, goal.path_tolerance, goal.goal_tolerance,
+                goal.goal_time_tolerance.sec + goal.goal_time_tolerance.nanosec * 1e-9)
+        prepared = prepare_with(params, trajectory_from_msg(msg), now_ns)
+    except RbfntsmError as exc:
+        return TrajectoryStatus(False, str(exc), now_ns, code=getattr(exc, "code", "INVALID_GOAL"),
+                                after_state_ns=after_state_ns)
+    accepted = prepared.trajectory
+    status = TrajectoryStatus(True, "", now_ns, accepted.joint_names, len(accepted.points),
+                              accepted.points[-1].time, accepted.start_ns,
+                              after_state_ns=after_state_ns)
+    return PreparedGoal(status, prepared, tolerances)
 
 
 def check_trajectory_sizes(points: int, names: int, longest_name: int,

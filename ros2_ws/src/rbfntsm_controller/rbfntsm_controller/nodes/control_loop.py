@@ -26,6 +26,7 @@ from collections.abc import Callable
 from concurrent.futures import Future
 from typing import Any, TypeVar
 
+import numpy as np
 from control_msgs.msg import JointTrajectoryControllerState
 from rbfntsm_msgs.msg import LawState
 from rclpy.clock import Clock, ClockType
@@ -86,25 +87,54 @@ class ReasonThrottle:
 
 
 class StepTimer:
-    """Receipt-to-command time of the joint-state callback, for the shutdown log."""
+    """For the shutdown log: the joint-state callback's receipt-to-command time, and how
+    old each state was when its callback began (its stamp to the wall clock: the
+    transport and any wait for this process's turn; only when both are wall-clock time
+    and the age is plausible, so not under sim time).
+    """
+
+    AGE_BIN_NS = 50_000
+    AGE_BINS = 2000  # up to 100 ms; older states count in the last bin
 
     def __init__(self) -> None:
         self.count = 0
         self.total_ns = 0
         self.max_ns = 0
+        self._ages = np.zeros(self.AGE_BINS, dtype=np.int64)
+        self._max_age_ns = 0
 
-    def add(self, elapsed_ns: int) -> None:
-        """Count one step that took ``elapsed_ns``, ns."""
+    def add(self, elapsed_ns: int, age_ns: int | None = None) -> None:
+        """Count one step that took ``elapsed_ns``, of a state ``age_ns`` old at its
+        callback's start, ns.
+        """
         self.count += 1
         self.total_ns += elapsed_ns
         self.max_ns = max(self.max_ns, elapsed_ns)
+        if age_ns is not None and 0 <= age_ns < 10_000_000_000:
+            self._ages[min(age_ns // self.AGE_BIN_NS, self.AGE_BINS - 1)] += 1
+            self._max_age_ns = max(self._max_age_ns, age_ns)
+
+    def age_percentile_us(self, percent: float) -> float | None:
+        """The state age at the callback that ``percent`` % of the steps stayed within,
+        us (to the bin's upper edge, 50 us), None without wall-clock stamps.
+        """
+        total = int(self._ages.sum())
+        if not total:
+            return None
+        index = int(np.searchsorted(np.cumsum(self._ages), total * percent / 100.0))
+        return (index + 1) * self.AGE_BIN_NS / 1e3
 
     def summary(self) -> str:
-        """Count, mean and max of the steps, for the log."""
+        """Count, mean and max of the steps (and the state ages), for the log."""
         if not self.count:
             return "no control steps"
-        return (f"{self.count} control steps, joint state -> command "
+        line = (f"{self.count} control steps, joint state -> command "
                 f"mean {self.total_ns / self.count / 1e3:.0f} us, max {self.max_ns / 1e3:.0f} us")
+        median, p99 = self.age_percentile_us(50), self.age_percentile_us(99)
+        if median is not None and p99 is not None:
+            line += (f"; state age at the callback median {median:.0f} us, p99 {p99:.0f} us, "
+                     f"max {self._max_age_ns / 1e3:.0f} us")
+        return line
 
 
 class LoopTopics(dict[str, str]):
@@ -131,6 +161,7 @@ class ControlLoop:
                  events: queue.SimpleQueue[GoalEvent]) -> None:
         self.session = session
         self._events = events
+        self._sim_time = use_sim_time
         # Global arguments (a `-r __node:=` remap) are the controller node's: the loop
         # takes its resolved names instead.
         self.node = Node(name, namespace=namespace, context=context,
@@ -276,6 +307,7 @@ class ControlLoop:
 
     def _on_joint_state(self, msg: bytes | JointState) -> None:
         received_ns = time.perf_counter_ns()
+        wall_ns = time.time_ns()
         if not self._jobs.empty():
             self._run_jobs()
         if not self.active:
@@ -287,7 +319,8 @@ class ControlLoop:
         if kind is StepKind.COMMAND:
             assert result.effort is not None and result.output is not None, "a COMMAND"
             self._command_pub.publish(self._messages.command_cdr(result.effort))  # serialised
-            self.steps.add(time.perf_counter_ns() - received_ns)
+            self.steps.add(time.perf_counter_ns() - received_ns,
+                           None if self._sim_time else wall_ns - result.output.stamp_ns)
             state_due = self._state_rate.due(result.output.stamp_ns)
             self._messages.fill(result.output, state=state_due)
             self.last_output = result.output

@@ -77,6 +77,7 @@ from .controller_messages import doubles
 from .intake_link import (
     Feedback,
     GoalsEnded,
+    Params,
     Request,
     StartRequest,
     TrajectoryRequest,
@@ -118,6 +119,7 @@ class ControllerNode(LifecycleNode):
         self._configure_error = ""
         self._events: queue.SimpleQueue[GoalEvent] = queue.SimpleQueue()
         self._prepared: OrderedDict[int, PreparedGoal] = OrderedDict()
+        self._generation = 0  # of the parameters the intake has (intake_link.Params)
 
         self._parameters_pub = self.create_publisher(String, f"~/{PARAMETERS}", LATCHED_QOS)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
@@ -165,6 +167,7 @@ class ControllerNode(LifecycleNode):
             self.context, f"{self.get_name()}_loop", self.get_namespace(), session, topics,
             use_sim_time=bool(self.get_parameter("use_sim_time").value), events=self._events)
         self._publish_parameters()
+        self._send_params()
         gc_pauses.settle()
         limits = session.limits
         self.get_logger().info(
@@ -276,6 +279,7 @@ class ControllerNode(LifecycleNode):
     def _take_intake(self) -> None:
         if self._intake.lost():
             self._intake_lost()
+            self._send_params()
         for seq, request in self._intake.requests():
             self._intake.reply(seq, self._answer(seq, request))
         self._finish_events()
@@ -324,10 +328,13 @@ class ControllerNode(LifecycleNode):
                 status = TrajectoryStatus(False, reason, now_ns, code=code,
                                           after_state_ns=session.last_state_ns)
             else:
-                prepared = session.prepare_trajectory(request.trajectory, now_ns,
-                                                      goal=request.goal)
+                prepared = request.prepared
+                if prepared is None or request.generation != self._generation:
+                    # prepared with other parameters (a retune came meanwhile), or none
+                    prepared = session.prepare_trajectory(request.trajectory, now_ns,
+                                                          goal=request.goal)
                 if not isinstance(prepared, PreparedGoal):
-                    status = prepared
+                    status = prepared._replace(after_state_ns=session.last_state_ns)
                 elif topic:
                     status = self._loop.run(lambda: session.start_trajectory(prepared),
                                             JOB_TIMEOUT_S)
@@ -395,6 +402,13 @@ class ControllerNode(LifecycleNode):
                                 "(before its start or after its end)")
         return response
 
+    def _send_params(self) -> None:
+        """The parameters in force to the intake, which prepares trajectories with them."""
+        if self._session is None:
+            return
+        self._generation += 1
+        self._intake.send(Params(self._generation, self._params))
+
     def _publish_parameters(self) -> None:
         self._parameters_pub.publish(String(data=self._params.to_yaml()))
 
@@ -416,6 +430,7 @@ class ControllerNode(LifecycleNode):
             return SetParametersResult(successful=False, reason=str(exc))
         self._params = params
         self._publish_parameters()
+        self._send_params()
         self.get_logger().info(
             "retuned: " + ", ".join(f"{name} = {params[name]}" for name in sorted(changes)))
         return SetParametersResult(successful=True)

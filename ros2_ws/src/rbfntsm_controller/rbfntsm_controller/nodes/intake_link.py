@@ -26,6 +26,8 @@ from multiprocessing.connection import Connection
 from typing import Any, NamedTuple
 
 from ..execution import GoalEvent
+from ..params import ControllerParams
+from ..session import PreparedGoal
 from ..trajectory import JointTrajectory
 from ..trajectory_status import TrajectoryStatus
 
@@ -74,7 +76,9 @@ class TrajectoryRequest:
 
     ``trajectory`` is the decoded message, not yet checked, or None when ``error``
     (reason, result code) says why the intake could not take it (too big, undecodable,
-    multi-DOF).
+    multi-DOF). The intake also checks and prepares it (``prepared``), so that the
+    controller's process only starts it: the controller prepares it again only when its
+    parameters changed meanwhile.
     """
 
     source: str
@@ -84,6 +88,10 @@ class TrajectoryRequest:
     points: int
     error: tuple[str, str] | None = None
     goal: GoalFields | None = None
+    prepared: PreparedGoal | TrajectoryStatus | None = None
+    """The verdict the intake reached with the controller's parameters of
+    ``generation`` (:class:`Params`); None without them."""
+    generation: int = -1
 
 
 @dataclass(frozen=True)
@@ -112,6 +120,16 @@ class Reply:
 
     seq: int
     status: TrajectoryStatus | None
+
+
+@dataclass(frozen=True)
+class Params:
+    """The controller's parameters in force (configured, or retuned): generation
+    ``generation``, counted by the controller.
+    """
+
+    generation: int
+    params: ControllerParams
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import ctypes
 import json
+import os
 import queue
 import signal
 import socket
@@ -43,7 +44,7 @@ from trajectory_msgs.msg import JointTrajectory as JointTrajectoryMsg
 
 from ..conversions import trajectory_from_msg
 from ..errors import InputError, RbfntsmError, TrajectoryError
-from ..session import check_trajectory_sizes
+from ..session import check_trajectory_sizes, prepare_trajectory
 from ..trajectory_status import TrajectoryStatus
 from . import gc_pauses
 from .controller_messages import status_message
@@ -54,6 +55,7 @@ from .intake_link import (
     GoalFields,
     GoalsEnded,
     Link,
+    Params,
     StartRequest,
     ToleranceEntry,
     TrajectoryRequest,
@@ -63,6 +65,9 @@ from .runner import SPIN_SLICE_S
 from .trajectory_action import TrajectoryActionServer
 from .trajectory_intake import TrajectoryCodec, trajectory_sizes
 
+NICENESS = 10
+"""The intake's scheduling niceness: its work (decoding goals, encoding verdicts) yields
+the CPU to the control loop's process (niceness 0) when the two contend for a core."""
 POLL_PERIOD_S = 0.005
 """How often what the controller sent (goal ends, feedback) is taken, s."""
 PR_SET_PDEATHSIG = 1
@@ -103,6 +108,7 @@ class IntakeNode(Node):
                         for key in ("max_trajectory_points", "max_trajectory_joints")}
         self._codec = TrajectoryCodec()
         self._feedback: FollowJointTrajectory.Feedback | None = None
+        self._params: Params | None = None  # the controller's, once configured
         self._status_pub = self.create_publisher(TrajectoryStatusMsg, settings["status_topic"],
                                                  STATUS_QOS)
         self.create_subscription(JointTrajectoryMsg, settings["trajectory_topic"],
@@ -144,7 +150,8 @@ class IntakeNode(Node):
             trajectory = trajectory_from_msg(decoded)
         except (TrajectoryError, InputError) as exc:
             error, trajectory = (str(exc), getattr(exc, "code", "INVALID_GOAL")), None
-        status = self._ask(TrajectoryRequest("topic", received_ns, trajectory, points, error))
+        status = self._ask(TrajectoryRequest("topic", received_ns, trajectory, points, error,
+                                             **self._prepare(trajectory, received_ns)))
         assert status is not None, "a trajectory always has a verdict"
         if decoded is None:
             decoded = self._codec.empty_trajectory()
@@ -169,13 +176,24 @@ class IntakeNode(Node):
         except RbfntsmError as exc:
             error, fields = (str(exc), getattr(exc, "code", "INVALID_GOAL")), None
         request = TrajectoryRequest("action", received_ns, trajectory, len(msg.points), error,
-                                    fields)
+                                    fields, **self._prepare(trajectory, received_ns, fields))
         try:
             reply = self._link.request(request)
         except TimeoutError as exc:
             return self._not_taken(exc)
         assert reply.status is not None, "a goal always has a verdict"
         return reply.seq if reply.status.accepted else reply.status
+
+    def _prepare(self, trajectory: Any, received_ns: int,
+                 goal: GoalFields | None = None) -> dict[str, Any]:
+        """The verdict with the controller's parameters, if they came (the fields of a
+        TrajectoryRequest): the controller's process then only starts the trajectory.
+        """
+        if self._params is None or trajectory is None:
+            return {}
+        return {"prepared": prepare_trajectory(self._params.params, trajectory, received_ns,
+                                               goal=goal),
+                "generation": self._params.generation}
 
     def start_goal(self, token: int, goal_id: str) -> TrajectoryStatus:
         """Start the goal prepared under ``token``; its final status."""
@@ -206,6 +224,8 @@ class IntakeNode(Node):
                 return
             if isinstance(value, GoalsEnded):
                 self._action.finish(list(value.events))
+            elif isinstance(value, Params):
+                self._params = value
             elif isinstance(value, Feedback):
                 self._feedback = deserialize_message(value.cdr, FollowJointTrajectory.Feedback)
 
@@ -230,6 +250,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--settings", required=True, help="JSON, from controller_node")
     options = parser.parse_args(argv)
     die_with_parent()
+    os.nice(NICENESS)
     for number in (signal.SIGINT, signal.SIGTERM):
         signal.signal(number, signal.SIG_IGN)
     settings = json.loads(options.settings)
