@@ -279,6 +279,36 @@ def test_the_intake_killed_is_replaced_and_the_loop_never_stops_answering(tmp_pa
     assert not alive(second)  # the controller's stop ended it
 
 
+def test_the_goal_being_executed_is_canceled_when_its_intake_dies(tmp_path):
+    """Its action server went with the intake, so nobody could cancel it any more: the
+    controller holds the measured position instead of finishing the motion blind."""
+    from control_msgs.action import FollowJointTrajectory
+    from rclpy.action import ActionClient
+
+    with controller(tmp_path) as process, RosTestNode("goal_watch") as ros:
+        probe = Probe(ros)
+        probe.wait_for_controller(process)
+        probe.step(HOLD)
+        client = ActionClient(ros.node, FollowJointTrajectory, f"{NS}/follow_joint_trajectory")
+        wait_for(client.server_is_ready, STARTUP_S, message="the action server")
+        goal = FollowJointTrajectory.Goal(
+            trajectory=trajectory_msg(["joint_a", "joint_b"], [(30.0, [0.5, -0.5])]))
+        future = ros.in_spin_thread(lambda: client.send_goal_async(goal))
+        handle = wait_for(lambda: future.result() if future.done() else None, WAIT_S,
+                          message="the goal response")
+        assert handle.accepted
+        wait_for(lambda: "goal accepted" in process.stderr(), WAIT_S)
+        os.kill(wait_for(lambda: intake_pid(process.pid), WAIT_S), signal.SIGKILL)
+        wait_for(lambda: "canceled, holding the measured position: its action server went "
+                 "with the intake" in process.stderr(), WAIT_S, message=lambda: process.output())
+        # holding the position measured now: the reference stops moving toward 0.5 rad
+        probe.step(HOLD)
+        held = probe.last_state()["reference_position"]
+        for _ in range(5):
+            probe.step(HOLD)
+        np.testing.assert_allclose(probe.last_state()["reference_position"], held)
+
+
 def test_the_plant_killed_and_restarted_while_the_controller_runs(tmp_path):
     """The controller times out to zero effort once, then follows the new plant."""
     with RosTestNode("cell_watch") as ros:

@@ -31,7 +31,8 @@ hand the constant-time rest to it. The trajectory topic, the action server and t
 status topic are served by a second process, the intake (:mod:`.intake_node`,
 ``<name>_intake``): rclpy's deserialisation of a goal holds the interpreter, and in
 this process that would delay the control loop. The intake sends each trajectory
-and goal as arrays; they are checked and prepared here. No control logic here: the
+and goal as arrays, checked and prepared with this node's parameters; here they are
+started (or prepared again, if a retune came meanwhile). No control logic here: the
 session (:class:`~rbfntsm_controller.session.ControllerSession`) decides, as in
 replay.
 """
