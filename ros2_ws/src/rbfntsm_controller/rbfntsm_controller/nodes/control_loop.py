@@ -1,9 +1,9 @@
 """The controller's control path: joint states in, efforts out, in a thread of its own.
 
-Nothing else runs here, so no other message delays a joint state: trajectories,
-goals, parameter sets and services are taken by the controller node in the main
-thread (deserialised, checked, prepared) and only their constant-time last step runs
-here, as a *job* (:meth:`ControlLoop.submit`). The loop is a second node,
+Nothing else runs here, so no other message delays a joint state: trajectories and
+goals are taken (deserialised, checked, prepared) by the controller's intake process,
+parameter sets and services by the controller node in the main thread, and only their
+constant-time last step runs here, as a *job* (:meth:`ControlLoop.submit`). The loop is a second node,
 ``<controller>_loop``, spun by its own EventsExecutor (an executor serves one node
 set, and the EventsExecutor is the one fast enough at 1 kHz); its topics carry the
 controller's names (``/rbfntsm_controller/controller_state``), resolved by the
@@ -49,8 +49,8 @@ STATE_CHECK_PERIOD_S = 0.02
 """How often the state timeout and the job queue are checked (steady clock), s."""
 SPIN_SLICE_S = 0.05
 SWITCH_INTERVAL_S = 0.0002
-"""The interpreter's thread switch interval: the main thread's Python work (decoding a
-big trajectory) hands the GIL to a joint state within this."""
+"""The interpreter's thread switch interval: the main thread's Python work (a retune's
+TDE check, starting a big trajectory) hands the GIL to a joint state within this."""
 WARN_THROTTLE_S = 1.0
 ZERO_ACK_TIMEOUT_S = 1.0
 

@@ -13,8 +13,9 @@ docs/real-robot.md).
 
 Which threads: the middleware's (Fast DDS receives a joint state in a thread of its
 own, named ``dds.*``, and hands it to the executor) and the one that spins the control
-path. Not the controller's main thread, which decodes trajectories and serves goals:
-run first, it would delay the very joint states it must not delay. Nor other native
+path. Not the controller's main thread, which starts trajectories and serves
+parameter sets (nor its intake process, which decodes trajectories and goals): run
+first, it would delay the very joint states it must not delay. Nor other native
 threads (OpenBLAS's workers spin while they wait for work). A thread keeps the policy
 of the thread that created it, so the middleware's threads are set by thread id once
 the node (and with it the DDS participant) exists. With another middleware than Fast

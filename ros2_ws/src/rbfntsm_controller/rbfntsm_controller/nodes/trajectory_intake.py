@@ -1,9 +1,9 @@
 """Trajectories off the control path: sized before they are read, read in Python.
 
-The controller subscribes to ``~/joint_trajectory`` *raw* (serialised bytes): rclpy's
-C deserialisation of a 100k-point message holds the interpreter lock for its whole
-length, and so would its conversion back for the status that embeds it. Here
-instead:
+The controller's intake process (:mod:`.intake_node`) subscribes to
+``~/joint_trajectory`` *raw* (serialised bytes): rclpy's C deserialisation of a
+100k-point message holds the interpreter lock for its whole length, and so would its
+conversion back for the status that embeds it. Here instead:
 
 - :func:`trajectory_sizes` reads the counts from the CDR bytes (names, the longest
   name, points) without decoding the rest, so an oversized message is rejected in
