@@ -3,9 +3,10 @@
 Nothing else runs here, so no other message delays a joint state: trajectories and
 goals are taken (deserialised, checked, prepared) by the controller's intake process,
 parameter sets and services by the controller node in the main thread, and only their
-constant-time last step runs here, as a *job* (:meth:`ControlLoop.submit`). The loop is a second node,
-``<controller>_loop``, spun by its own EventsExecutor (an executor serves one node
-set, and the EventsExecutor is the one fast enough at 1 kHz); its topics carry the
+constant-time last step runs here, as a *job* (:meth:`ControlLoop.submit`). The loop
+is a second node, ``<controller>_loop``, spun by its own EventsExecutor (an executor
+serves one node set, and the EventsExecutor is the one fast enough at 1 kHz); its
+topics carry the
 controller's names (``/rbfntsm_controller/controller_state``), resolved by the
 controller node. The joint-state subscription is BEST_EFFORT, depth 1: it matches
 RELIABLE and BEST_EFFORT drivers alike, and a state queued behind a slow step is
