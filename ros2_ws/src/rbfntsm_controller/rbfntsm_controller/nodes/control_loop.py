@@ -6,9 +6,8 @@ parameter sets and services by the controller node in the main thread, and only 
 constant-time last step runs here, as a *job* (:meth:`ControlLoop.submit`). The loop
 is a second node, ``<controller>_loop``, spun by its own EventsExecutor (an executor
 serves one node set, and the EventsExecutor is the one fast enough at 1 kHz); its
-topics carry the
-controller's names (``/rbfntsm_controller/controller_state``), resolved by the
-controller node. The joint-state subscription is BEST_EFFORT, depth 1: it matches
+topics carry the controller's names (``/rbfntsm_controller/controller_state``),
+resolved by the controller node. The joint-state subscription is BEST_EFFORT, depth 1: it matches
 RELIABLE and BEST_EFFORT drivers alike, and a state queued behind a slow step is
 worth nothing.
 
