@@ -261,8 +261,10 @@ def alive(pid: int) -> bool:
 def test_the_intake_killed_is_replaced_and_the_loop_never_stops_answering(tmp_path):
     """The intake (trajectory topic, action server) is a process of the controller's:
     killed, it is started again within a second or so; the control loop answers
-    every state meanwhile, and trajectories are taken again."""
-    with controller(tmp_path) as process, RosTestNode("intake_watch") as ros:
+    every state meanwhile, and trajectories are taken again; /diagnostics counts it."""
+    text = params_yaml().replace("    joints:", "    diagnostics_period: 0.2\n    joints:", 1)
+    with controller(tmp_path, text) as process, RosTestNode("intake_watch") as ros:
+        diagnostics = ros.subscribe(DiagnosticArray, "/diagnostics")
         probe = Probe(ros)
         probe.wait_for_controller(process)
         probe.step(HOLD)
@@ -276,6 +278,16 @@ def test_the_intake_killed_is_replaced_and_the_loop_never_stops_answering(tmp_pa
         assert second != first and not alive(first)
         status = probe.send(trajectory_msg(["joint_a", "joint_b"], [(0.5, [0.2, -0.1])]))
         assert status["accepted"], status
+
+        def intake_report():
+            for array in reversed(diagnostics.messages):
+                for item in array.status:
+                    values = {v.key: v.value for v in item.values}
+                    if item.name == "rbfntsm_controller: intake" and values["restarts"] == "1":
+                        return item, values
+            return None
+        item, values = wait_for(intake_report, WAIT_S, message="the intake's diagnostics")
+        assert item.level == b"\x00" and values["pid"] == str(second)
     assert not alive(second)  # the controller's stop ended it
 
 

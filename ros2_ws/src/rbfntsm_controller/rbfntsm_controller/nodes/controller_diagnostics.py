@@ -4,7 +4,8 @@ One status per controller, named after the node, as ``diagnostic_updater`` would
 publish it: level OK while it controls, WARN while it skips states or sees none,
 ERROR after a fault or a watchdog trip (until a new trajectory), and the figures an
 operator reads (state age, steps, skipped states by reason, faults, trips,
-saturation, restarts of the driver, timeouts).
+saturation, restarts of the driver, timeouts); and a second status for the intake
+process that takes trajectories and goals (up or down, its restarts).
 """
 
 from __future__ import annotations
@@ -60,6 +61,22 @@ def health_status(name: str, health: Health | None, *, lifecycle_state: str,
     values.update({f"skipped: {kind}": str(count) for kind, count in
                    sorted(health.skipped.items())[:10]})
     status.values = [KeyValue(key=key, value=value) for key, value in values.items()]
+    return status
+
+
+def intake_status(name: str, *, up: bool, restarts: int, pid: int | None,
+                  hardware_id: str = "") -> DiagnosticStatus:
+    """The controller's intake process (trajectory topic, action server): OK while its
+    link is up, ERROR while it is down (another is being started).
+    """
+    status = DiagnosticStatus(name=f"{name}: intake", hardware_id=hardware_id)
+    if up:
+        status.level, status.message = DiagnosticStatus.OK, "taking trajectories and goals"
+    else:
+        status.level = DiagnosticStatus.ERROR
+        status.message = "down: trajectories and goals are not taken; starting another"
+    status.values = [KeyValue(key="restarts", value=str(restarts)),
+                     KeyValue(key="pid", value="none" if pid is None else str(pid))]
     return status
 
 

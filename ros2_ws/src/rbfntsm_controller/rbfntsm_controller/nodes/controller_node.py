@@ -73,7 +73,12 @@ from ..session import ControllerSession, PreparedGoal
 from ..trajectory_status import TrajectoryStatus
 from . import gc_pauses, middleware
 from .control_loop import ControlLoop, LoopTopics
-from .controller_diagnostics import DIAGNOSTICS_TOPIC, diagnostic_array, health_status
+from .controller_diagnostics import (
+    DIAGNOSTICS_TOPIC,
+    diagnostic_array,
+    health_status,
+    intake_status,
+)
 from .controller_messages import doubles
 from .intake_link import (
     Feedback,
@@ -253,7 +258,10 @@ class ControllerNode(LifecycleNode):
         session = self._session
         health = None if session is None else session.health(time.monotonic_ns())
         status = health_status(self.get_name(), health, lifecycle_state=self.lifecycle_state)
-        self._diagnostics_pub.publish(diagnostic_array(self.get_clock().now().to_msg(), [status]))
+        intake = intake_status(self.get_name(), up=self._intake.up,
+                               restarts=self._intake.restarts, pid=self._intake.pid)
+        self._diagnostics_pub.publish(diagnostic_array(self.get_clock().now().to_msg(),
+                                                       [status, intake]))
 
     # -- trajectories ------------------------------------------------------------------
 

@@ -45,6 +45,11 @@ class IntakeProcess:
         self._start()
 
     @property
+    def up(self) -> bool:
+        """Whether the link to a running intake is open."""
+        return self._link is not None and not self._link.closed.is_set()
+
+    @property
     def pid(self) -> int | None:
         """The running intake's process id."""
         return None if self._process is None else self._process.pid
