@@ -89,8 +89,11 @@ __all__ = ["DIVERGED_EXIT_CODE", "PlantNode", "main"]
 
 THROTTLE_S = 1.0
 """At most one error line per second for a stream of bad commands."""
-FLUSH_TIMEOUT_S = 1.0
-"""How long the plant waits at its end for reliable readers to take the last states."""
+FLUSH_TIMEOUT_S = 5.0
+"""How long the plant waits at its end for reliable readers to take the last states, s.
+A lockstep run publishes 200 states in 0.2 s; a recorder starved of CPU on a busy
+2-core machine took more than 1 s to acknowledge the last of them (CI lost 56 to the
+plant's exit). Waiting costs nothing when every reader keeps up."""
 START_POLL_S = 0.01
 """How often lockstep checks for its subscribers before the first state (wall clock)."""
 
@@ -301,8 +304,11 @@ class PlantNode(Node):
 
     def flush(self) -> None:
         """Let reliable readers (a recorder) take the last states before the node goes."""
-        if self.context.ok():
-            self._state_pub.wait_for_all_acked(Duration(seconds=FLUSH_TIMEOUT_S))
+        if self.context.ok() and not self._state_pub.wait_for_all_acked(
+                Duration(seconds=FLUSH_TIMEOUT_S)):
+            self.get_logger().warning(
+                f"a reliable reader of the joint states (a recorder?) did not acknowledge "
+                f"the last ones within {FLUSH_TIMEOUT_S:g} s: it may miss them")
 
 
 def main(args: list[str] | None = None) -> int:
