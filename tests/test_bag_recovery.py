@@ -190,12 +190,15 @@ def test_sqlite3_rolls_back_the_open_transaction(tmp_path: Path) -> None:
 
 
 DISK_FULL_WRITER = textwrap.dedent("""
-    import sys, numpy as np
+    import itertools, sys, numpy as np
     from rbfntsm_controller.bags import BagRecorder, jazzy_typestore
     from rbfntsm_controller.errors import BagError
     ts = jazzy_typestore()
     data = ts.serialize_cdr(ts.types["std_msgs/msg/String"](data="x" * 1000), "std_msgs/msg/String")
-    bag = BagRecorder(sys.argv[1], storage=sys.argv[2], flush_interval=0.01)
+    # a clock that advances 1 ms per reading: a flush every 10 writes, however fast the
+    # machine (on the steady clock a fast one hit the limit before the first flush)
+    bag = BagRecorder(sys.argv[1], storage=sys.argv[2], flush_interval=0.01,
+                      clock=itertools.count(0, 1_000_000).__next__)
     bag.add_topic("/chatter", "std_msgs/msg/String")
     written = 0
     try:

@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import ctypes
 import json
-import os
 import queue
 import signal
 import socket
@@ -65,9 +64,6 @@ from .runner import SPIN_SLICE_S
 from .trajectory_action import TrajectoryActionServer
 from .trajectory_intake import TrajectoryCodec, trajectory_sizes
 
-NICENESS = 10
-"""The intake's scheduling niceness: its work (decoding goals, encoding verdicts) yields
-the CPU to the control loop's process (niceness 0) when the two contend for a core."""
 POLL_PERIOD_S = 0.005
 """How often what the controller sent (goal ends, feedback) is taken, s."""
 PR_SET_PDEATHSIG = 1
@@ -250,15 +246,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--settings", required=True, help="JSON, from controller_node")
     options = parser.parse_args(argv)
     die_with_parent()
-    os.nice(NICENESS)
     for number in (signal.SIGINT, signal.SIGTERM):
         signal.signal(number, signal.SIG_IGN)
     settings = json.loads(options.settings)
     link = Link(socket.socket(fileno=options.link_fd), name="intake_link")
+    # Collected before the node joins the graph: a process that joins and then stalls
+    # (a full collection) makes Fast DDS's shared-memory writers of the others wait
+    # 333 ms for it (docs/real-robot.md), the plant's joint states among them.
+    gc_pauses.settle()
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     try:
         node = IntakeNode(link, settings)
-        gc_pauses.settle()
         executor = EventsExecutor()
         for number in (signal.SIGINT, signal.SIGTERM):  # the executor installed its own
             signal.signal(number, signal.SIG_IGN)
