@@ -326,7 +326,7 @@ class ControllerNode(LifecycleNode):
         """Check a trajectory and start it (topic), or prepare a goal under ``seq``, as of
         its receipt (the time replay gives it: the status's stamp).
         """
-        now_ns = request.received_ns
+        now_ns = request.received_ns or self._now_ns()  # 0: sim time, stamped here
         topic = request.source == "topic"
         status = self._not_ready(now_ns)
         if status is None:

@@ -83,7 +83,8 @@ class TrajectoryRequest:
 
     source: str
     received_ns: int
-    """The intake's clock when it came (ROS time, sim time too): the session's now."""
+    """The intake's wall clock when it came: the session's now; 0 under sim time (the
+    intake does not follow /clock): the controller's clock when it takes the request."""
     trajectory: JointTrajectory | None
     points: int
     error: tuple[str, str] | None = None

@@ -36,7 +36,6 @@ from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
 from trajectory_msgs.msg import JointTrajectory as JointTrajectoryMsg
@@ -95,10 +94,11 @@ class IntakeNode(Node):
     """
 
     def __init__(self, link: Link, settings: dict[str, Any]) -> None:
+        # Never sim time: /clock would wake this process at every step of a lockstep run
+        # (it ran 2.7x slower). Under sim time the controller stamps what comes instead.
         super().__init__(settings["name"], namespace=settings["namespace"],
-                         start_parameter_services=False,
-                         parameter_overrides=[Parameter("use_sim_time",
-                                                        value=settings["use_sim_time"])])
+                         start_parameter_services=False)
+        self._stamps = not settings["use_sim_time"]
         self._link = link
         self._bounds = {key: settings[key]
                         for key in ("max_trajectory_points", "max_trajectory_joints")}
@@ -134,8 +134,12 @@ class IntakeNode(Node):
     def _now_ns(self) -> int:
         return self.get_clock().now().nanoseconds
 
+    def _receipt_ns(self) -> int:
+        """The receipt time (wall clock), 0 under sim time (the controller's then)."""
+        return self._now_ns() if self._stamps else 0
+
     def _on_trajectory(self, raw: bytes) -> None:
-        received_ns = self._now_ns()
+        received_ns = self._receipt_ns()
         decoded: Any = None
         points, error = 0, None
         try:
@@ -158,7 +162,7 @@ class IntakeNode(Node):
 
     def prepare_goal(self, goal: FollowJointTrajectory.Goal) -> int | TrajectoryStatus:
         """The controller's token for the prepared goal, or its rejection."""
-        received_ns = self._now_ns()
+        received_ns = self._receipt_ns()
         msg, trajectory, error = goal.trajectory, None, None
         try:
             if len(goal.multi_dof_trajectory.points) or len(goal.multi_dof_trajectory.joint_names):
@@ -185,7 +189,7 @@ class IntakeNode(Node):
         """The verdict with the controller's parameters, if they came (the fields of a
         TrajectoryRequest): the controller's process then only starts the trajectory.
         """
-        if self._params is None or trajectory is None:
+        if self._params is None or trajectory is None or not received_ns:
             return {}
         return {"prepared": prepare_trajectory(self._params.params, trajectory, received_ns,
                                                goal=goal),
