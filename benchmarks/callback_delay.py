@@ -1,7 +1,7 @@
 """How much do other messages delay the controller's answer to a joint state?
 
     source scripts/env.sh
-    python benchmarks/callback_delay.py [--steps 1500] [--thread-priority 0]
+    python benchmarks/callback_delay.py [--steps 1500] [--thread-priority 50]
 
 Runs ``controller_node`` (config/paper_2dof_stable.yaml) as a process and plays its
 driver from this one: publish a joint state, wait for the command that answers it,
@@ -185,9 +185,10 @@ def answerer_command(name: str, thread_priority: int) -> list[str]:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--steps", type=int, default=1500, help="round trips per phase")
-    parser.add_argument("--thread-priority", type=int, default=0,
+    parser.add_argument("--thread-priority", type=int, default=50,
                         help="the controller's thread_priority (SCHED_FIFO for its control "
-                             "loop and Fast DDS's threads), and the bare node's; 0: ordinary")
+                             "loop and Fast DDS's threads; 50, its default), and the bare "
+                             "node's; 0: ordinary scheduling")
     parser.add_argument("--floods", nargs="+", choices=FLOODS, default=list(FLOODS),
                         help="the floods to run (after the quiet phase)")
     parser.add_argument("--answerers", nargs="+", choices=("controller", "bare"),

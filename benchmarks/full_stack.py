@@ -5,7 +5,7 @@
         [--runs 3] [--out DIR]
     python benchmarks/full_stack.py --lockstep [--config config/paper_2dof_stable.yaml]
     python benchmarks/full_stack.py --bag DIR/rbfntsmstw/bag     # an existing wall-clock bag
-    python benchmarks/full_stack.py --thread-priority 50    # controller and plant SCHED_FIFO
+    python benchmarks/full_stack.py --thread-priority 0     # every node ordinary scheduling
 
 Wall clock (default): runs ``rbfntsm-run --mode wallclock`` (plant, controller,
 reference and recorder, each a process, on this machine's cores) ``--runs`` times and
@@ -71,14 +71,17 @@ def load() -> str:
 
 
 def with_thread_priority(config: Path, priority: int, out: Path) -> Path:
-    """A copy of ``config`` in ``out`` whose controller and plant run at ``priority``."""
+    """A copy of ``config`` in ``out`` whose controller and plant run at ``priority``
+    and the recorder at 4/5 of it (below them, as by default: 50 and 40; 0: all ordinary).
+    """
     import yaml
 
-    from rbfntsm_controller.names import CONTROLLER_NODE, PLANT_NODE
+    from rbfntsm_controller.names import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE
 
     document = yaml.safe_load(config.read_text())
     for node in (CONTROLLER_NODE, PLANT_NODE):
         document[node]["ros__parameters"]["thread_priority"] = priority
+    document[RECORDER_NODE] = {"ros__parameters": {"thread_priority": priority * 4 // 5}}
     out.mkdir(parents=True, exist_ok=True)
     copy = out / f"{config.stem}_thread_priority_{priority}.yaml"
     copy.write_text(yaml.safe_dump(document, sort_keys=False))
@@ -105,9 +108,11 @@ def main() -> int:
     parser.add_argument("--bag", type=Path, help="evaluate this wall-clock bag only")
     parser.add_argument("--duration", type=float, help="the window, s (default: the config's "
                         "trajectory)")
-    parser.add_argument("--thread-priority", type=int, default=0,
+    parser.add_argument("--thread-priority", type=int,
                         help="the controller's and the plant's thread_priority (SCHED_FIFO; "
-                             "0, the default: ordinary scheduling; ros2_control uses 50)")
+                             "by default the nodes' own, 50 as ros2_control's, and the "
+                             "recorder's 40), the recorder's 4/5 of it; 0: ordinary "
+                             "scheduling for all")
     args = parser.parse_args()
     sys.path.insert(0, str(REPO / "ros2_ws" / "src" / "arm_sim"))
     from arm_sim.experiment import load_experiment
@@ -121,7 +126,7 @@ def main() -> int:
         print(f"{args.bag}: {figures}")
         return 0
     out = args.out or Path(tempfile.mkdtemp(prefix="full_stack_"))
-    if args.thread_priority:
+    if args.thread_priority is not None:
         config = with_thread_priority(config, args.thread_priority, out)
     mode = "lockstep" if args.lockstep else "wallclock"
     rate = experiment.plant["rate"]

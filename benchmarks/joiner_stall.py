@@ -4,7 +4,7 @@ new subscriber processes started one after another.
     source scripts/env.sh
     export ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET   # LOCALHOST: rmw picks the transports
     python benchmarks/joiner_stall.py [--joiners 8] [--hogs 1] [--rate 1000]
-        [--thread-priority 0] [--config config/paper_2dof_stable.yaml]
+        [--thread-priority 50] [--config config/paper_2dof_stable.yaml]
     FASTDDS_BUILTIN_TRANSPORTS=DEFAULT python benchmarks/joiner_stall.py  # shared memory
 
 Starts ``plant_node`` (wall clock, at ``--rate``) and ``controller_node`` (holding the
@@ -112,8 +112,9 @@ def main() -> int:
     parser.add_argument("--joiners", type=int, default=8)
     parser.add_argument("--hogs", type=int, default=1, help="CPU-bound processes alongside")
     parser.add_argument("--rate", type=float, default=1000.0, help="the plant's rate, Hz")
-    parser.add_argument("--thread-priority", type=int, default=0,
-                        help="the controller's and the plant's thread_priority")
+    parser.add_argument("--thread-priority", type=int, default=50,
+                        help="the controller's and the plant's thread_priority (50: their "
+                             "default; 0: ordinary scheduling)")
     parser.add_argument("--config", type=Path,
                         default=REPO / "config" / "paper_2dof_stable.yaml")
     args = parser.parse_args()

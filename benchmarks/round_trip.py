@@ -2,7 +2,7 @@
 
     source scripts/env.sh
     python benchmarks/round_trip.py [--steps 3000] [--rounds 3] [--config FILE] [--law LAW]
-        [--thread-priority 0]
+        [--thread-priority 50]
 
 A lockstep ping-pong: this process publishes one ``sensor_msgs/JointState`` on
 ``/joint_states``, waits for the ``std_msgs/Float64MultiArray`` on
@@ -15,8 +15,8 @@ published as objects). Each answerer is a process of its own in a
 ROS_DOMAIN_ID of its own; the two are measured in alternating blocks of
 ``steps / rounds`` steps (A B A B ...) so that a neighbour's load falls on both.
 Both answerers schedule their loop and middleware threads alike: ``SCHED_FIFO`` at
-``--thread-priority`` (the controller's ``thread_priority``; ros2_control uses 50),
-or ordinary scheduling with 0, the default.
+``--thread-priority`` (the controller's ``thread_priority``, 50 by default as
+ros2_control's; 0: ordinary scheduling).
 
 Prints the median, p90, p99 and max of each, in us, the CPU time the answerer's
 process used per round trip (user + system, all its threads: a figure a busy machine
@@ -220,10 +220,10 @@ def main() -> int:
     parser.add_argument("--before", action="store_true",
                         help="also controller_node as it was before issue 11 (unfused law, "
                              "message objects published), a third answerer")
-    parser.add_argument("--thread-priority", type=int, default=0,
+    parser.add_argument("--thread-priority", type=int, default=50,
                         help="SCHED_FIFO priority of both answerers' loop and middleware "
-                             "threads (the controller's thread_priority; 0, the default: "
-                             "ordinary; ros2_control uses 50)")
+                             "threads (the controller's thread_priority, 50 by default as "
+                             "ros2_control's; 0: ordinary scheduling)")
     parser.add_argument("--serve-bare", type=int, metavar="JOINTS", help=argparse.SUPPRESS)
     parser.add_argument("--serve-before", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
     args = parser.parse_args()

@@ -50,9 +50,15 @@ from ros_processes import (
 pytestmark = pytest.mark.ros
 
 PLANT = node_command("arm_sim", "plant_node", "arm_sim.nodes.plant_node")
+RECORDER = node_command("rbfntsm_controller", "recorder_node",
+                        "rbfntsm_controller.nodes.recorder_node")
+WITHOUT_SYS_NICE = ["setpriv", "--bounding-set=-sys_nice", "--inh-caps=-sys_nice"]
+"""A command prefix: what follows runs without CAP_SYS_NICE (as root: no SCHED_FIFO,
+where this machine's rtprio limit is 0, as by default)."""
 PAPER = CONFIG_DIR / "paper_2dof_stable.yaml"
 ORDINARY = (os.SCHED_OTHER, 0)
 FIFO_10 = (os.SCHED_FIFO, 10)
+FIFO_50 = (os.SCHED_FIFO, 50)
 
 
 def in_thread(call: Callable[[], object]) -> object:
@@ -172,20 +178,33 @@ def thread_policies(pid: int) -> dict[int, tuple[str, int, int]]:
     return threads
 
 
+def children(pid: int) -> list[int]:
+    """The pids of the child processes of process ``pid``."""
+    found = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        with contextlib.suppress(FileNotFoundError):
+            found += [int(child) for child in (task / "children").read_text().split()]
+    return found
+
+
 def fifo(threads: dict[int, tuple[str, int, int]]) -> dict[int, tuple[str, int, int]]:
     return {tid: t for tid, t in threads.items() if t[1] == os.SCHED_FIFO}
 
 
-def controller_threads(tmp_path: Path, priority: int) -> tuple[NodeProcess, dict]:
-    """controller_node with the stable config at ``priority``: its threads once active."""
-    process = start_node([*CONTROLLER, "--ros-args", "--params-file", str(PAPER),
-                          "-p", f"thread_priority:={priority}"],
-                         name="controller_node", log_dir=tmp_path)
+def controller_threads(tmp_path: Path, priority: int | None,
+                       prefix: tuple[str, ...] = ()) -> tuple[NodeProcess, dict]:
+    """controller_node with the stable config at ``priority`` (None: its default), run
+    after ``prefix``: its threads once active."""
+    override = [] if priority is None else ["-p", f"thread_priority:={priority}"]
+    process = start_node([*prefix, *CONTROLLER, "--ros-args", "--params-file", str(PAPER),
+                          *override], name="controller_node", log_dir=tmp_path)
     try:
         wait_for(lambda: "active: holding" in process.stderr() or not process.running(),
                  STARTUP_S, message=lambda: f"the controller to activate\n{process.output()}")
         assert process.running(), process.output()
         threads = thread_policies(process.pid)
+        for child in children(process.pid):  # the intake decodes goals: never first
+            threads.update({-tid: t for tid, t in thread_policies(child).items()})
         if priority:
             with RosTestNode("realtime_probe") as ros:  # read-only, as the other settings
                 [(successful, why)] = Probe(ros).set_parameters(thread_priority=0)
@@ -209,6 +228,28 @@ def test_controller_node_runs_its_loop_and_middleware_fifo_not_its_main_thread(t
     # the loop's thread is one of these (Python threads are all named like the process)
     assert any(not comm.startswith("dds.") for comm, _, _ in running_first.values()), threads
     assert "control loop and middleware threads: SCHED_FIFO priority 10" in process.stderr()
+
+
+def test_by_default_the_controller_loop_and_middleware_run_fifo_50_as_ros2_control(tmp_path):
+    process, threads = controller_threads(tmp_path, None)
+    assert threads[process.pid][1:] == ORDINARY
+    intake = {tid: t for tid, t in threads.items() if tid < 0}
+    assert intake and not fifo(intake), threads  # it decodes goals: never before a state
+    if fifo_permitted():
+        assert {t[1:] for t in fifo(threads).values()} == {FIFO_50}
+        assert "control loop and middleware threads: SCHED_FIFO priority 50" in process.stderr()
+    else:
+        assert not fifo(threads)
+        assert "control loop and middleware threads: cannot run SCHED_FIFO (" in process.stderr()
+
+
+def test_without_permission_the_default_warns_once_and_the_controller_runs(tmp_path):
+    process, threads = controller_threads(tmp_path, None, prefix=tuple(WITHOUT_SYS_NICE))
+    assert not fifo(threads), threads
+    warning = ("control loop and middleware threads: cannot run SCHED_FIFO (Operation not "
+               "permitted), ordinary scheduling; allow it with an rtprio limit")
+    assert process.stderr().count(warning) == 1, process.stderr()
+    assert "active: holding" in process.stderr()
 
 
 def test_controller_node_at_thread_priority_0_has_no_fifo_thread(tmp_path):
@@ -243,8 +284,32 @@ def test_a_wall_clock_plant_runs_fifo_and_a_lockstep_plant_does_not(tmp_path, lo
         assert "main and middleware threads: cannot run SCHED_FIFO (" in result.stderr
 
 
+@pytest.mark.parametrize("prefix", [(), tuple(WITHOUT_SYS_NICE)],
+                         ids=["default", "without permission"])
+def test_the_recorder_runs_fifo_40_by_default_below_the_control_path(tmp_path, prefix):
+    process = start_node([*prefix, *RECORDER, "--ros-args", "-p",
+                          f"output:={tmp_path / 'bag'}"], name="recorder_node", log_dir=tmp_path)
+    try:
+        wait_for(lambda: "SCHED_FIFO" in process.stderr() or not process.running(), STARTUP_S,
+                 message=lambda: f"the recorder to set its scheduling\n{process.output()}")
+        assert process.running(), process.output()
+        threads = thread_policies(process.pid)
+    finally:
+        result = stop(process)
+    assert result.returncode == 0 and not result.killed, result.output
+    if prefix or not fifo_permitted():
+        assert not fifo(threads), threads
+        assert "main and middleware threads: cannot run SCHED_FIFO (" in result.stderr
+        return
+    assert threads[process.pid][1:] == (os.SCHED_FIFO, 40)  # it spins in its main thread
+    middleware = {tid: t for tid, t in threads.items() if t[0].startswith("dds.")}
+    assert middleware and fifo(middleware) == middleware
+    assert "main and middleware threads: SCHED_FIFO priority 40" in result.stderr
+
+
 @pytest.mark.parametrize("command", [[*CONTROLLER, "--ros-args", "--params-file", str(PAPER)],
-                                     [*PLANT, "--ros-args"]], ids=["controller", "plant"])
+                                     [*PLANT, "--ros-args"], [*RECORDER, "--ros-args"]],
+                         ids=["controller", "plant", "recorder"])
 def test_thread_priority_100_refuses_to_start_naming_it(tmp_path, command):
     process = start_node([*command, "-p", "thread_priority:=100"], log_dir=tmp_path)
     try:

@@ -151,11 +151,11 @@ NODE_SPECS: tuple[ParameterSpec, ...] = (
                   "(joint_trajectory_controller's name and default); 0, or at least the "
                   "joint-state rate 1/period: every control step. ~/law_state is published "
                   "every step", unit="Hz", ge=0, read_only=True),
-    ParameterSpec("thread_priority", "integer", 0,
+    ParameterSpec("thread_priority", "integer", 50,
                   "SCHED_FIFO priority of the control loop's and Fast DDS's threads "
-                  "(ros2_control's controller manager uses 50); 0: ordinary scheduling. "
+                  "(ros2_control's controller manager's 50); 0: ordinary scheduling. "
                   "Needs an rtprio limit or root, else a warning and ordinary scheduling "
-                  "(docs/real-robot.md: what it gains, why it is off by default)", ge=0,
+                  "(docs/real-robot.md: what it gains, what else must run first)", ge=0,
                   le=99, read_only=True),
     ParameterSpec("diagnostics_period", "double", 1.0,
                   "period of the controller's /diagnostics status", unit="s", gt=0,

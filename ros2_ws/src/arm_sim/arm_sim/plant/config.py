@@ -68,7 +68,7 @@ PLANT_SCHEMA: tuple[ParameterSpec, ...] = tuple(
     ParameterSpec("lockstep", "bool", False,
                   "step only once the command for the last published state has arrived"),
     ParameterSpec("publish_clock", "bool", False, "publish /clock (sim time)"),
-    ParameterSpec("thread_priority", "integer", 0,
+    ParameterSpec("thread_priority", "integer", 50,
                   "wall clock: SCHED_FIFO priority of the plant's main and Fast DDS threads, "
                   "as a real driver's control thread (ros2_control's 50); 0: ordinary "
                   "scheduling. Needs an rtprio limit or root, else a warning. Lockstep runs "

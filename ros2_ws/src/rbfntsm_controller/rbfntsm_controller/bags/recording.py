@@ -91,6 +91,11 @@ class TimestampSource(enum.StrEnum):
             raise BagError(f"timestamp_source must be 'node' or 'system', got {value!r}") from None
 
 
+RECORDER_THREAD_PRIORITY: Final = 40
+"""The recorder's default ``thread_priority``: under the control path's 50. At ordinary
+scheduling, beneath a control loop and a plant running ``SCHED_FIFO`` on 2 cores, it
+fell behind and a 10-minute soak's bag lost 29 383 messages (docs/real-robot.md)."""
+
 RECORDER_SCHEMA: Final[tuple[ParameterSpec, ...]] = (
     ParameterSpec("output", "string", "",
                   "bag directory to create (must not exist); '' -> rbfntsm_YYYY_MM_DD-HH_MM_SS "
@@ -113,6 +118,12 @@ RECORDER_SCHEMA: Final[tuple[ParameterSpec, ...]] = (
                   "longest time a received message stays in memory before it is written to "
                   "disk (mcap chunk closed, sqlite3 commit): what a crash can lose", unit="s",
                   gt=0, read_only=True),
+    ParameterSpec("thread_priority", "integer", RECORDER_THREAD_PRIORITY,
+                  "SCHED_FIFO priority of the recorder's main (spinning) and Fast DDS threads: "
+                  "below the control loop's and the driver's 50, above ordinary processes, "
+                  "so a busy machine delays the recording, not the control, and loses "
+                  "nothing of it; 0: ordinary scheduling. Needs an rtprio limit or root, "
+                  "else a warning", ge=0, le=99, read_only=True),
 )
 """The recorder node's parameters."""
 

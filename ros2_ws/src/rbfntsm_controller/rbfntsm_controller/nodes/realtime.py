@@ -2,14 +2,15 @@
 
 ros2_control's controller manager runs its update thread ``SCHED_FIFO`` at priority
 50 when it may, and warns when it may not. This stack's control loop and simulated
-plant do the same when given a ``thread_priority`` (1-99; 0, the default: ordinary
-scheduling). On a 2-core machine running plant, controller, reference and recorder at
-1 kHz, ordinary scheduling left the plant's timer and the controller's step queued
-behind the recorder and the controller's own trajectory intake: 60-84 % of the states
-answered, against 97-99.3 % with these threads first (docs/benchmarks.md). It is off
-by default: on those 2 cores the threads run first took the CPU from the recorder, and
-a 10-minute soak's bag lost 29 383 messages (none with ordinary scheduling;
-docs/real-robot.md).
+plant do the same, at their ``thread_priority`` (1-99; 50 by default, as ros2_control;
+0: ordinary scheduling), and the recorder one step below them (40 by default). On a
+2-core machine running plant, controller, reference and recorder at 1 kHz, ordinary
+scheduling left the plant's timer and the controller's step queued behind the recorder
+and the trajectory intake: 60-84 % of the states answered, against 97-99.3 % with
+these threads first (docs/benchmarks.md). The recorder runs first too, below the
+control path: at ordinary scheduling it fell behind those threads, and a 10-minute
+soak's bag lost 29 383 messages; at 40 it lost none of 1.79 million
+(docs/real-robot.md).
 
 Which threads: the middleware's (Fast DDS receives a joint state in a thread of its
 own, named ``dds.*``, and hands it to the executor) and the one that spins the control

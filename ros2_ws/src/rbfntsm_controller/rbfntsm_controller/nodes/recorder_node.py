@@ -18,6 +18,10 @@ Parameters
     ``compress`` (bool, false): zstd (mcap chunks / sqlite3 messages).
     ``flush_interval`` (double, 0.5 s): longest time a received message stays in
     memory before it is on disk (see Crashes below).
+    ``thread_priority`` (integer, 40): ``SCHED_FIFO`` priority of the spinning (main)
+    thread and Fast DDS's threads, below the control path's 50 (controller and plant),
+    above ordinary processes; 0: ordinary scheduling. Without permission: a warning,
+    ordinary scheduling (:mod:`.realtime`).
     ``use_sim_time`` (bool, false): rclpy's own.
 
 Subscriptions
@@ -92,6 +96,7 @@ from ..bags.recording import (
 from ..errors import BagError
 from ..names import RECORDER_NODE
 from ..parameters import parse_parameters
+from . import realtime
 from .message_types import keep_last_qos, message_class
 from .runner import run_node
 from .schema_parameters import declared_values
@@ -145,6 +150,9 @@ class RecorderNode(Node):
         except BaseException:
             self._bag.close()
             raise
+        # it spins in this thread; the middleware's threads exist with the node
+        realtime.run_first(settings["thread_priority"], logger=self.get_logger(),
+                           what="main and middleware threads")
 
     def _start(self, requests: tuple) -> None:
         for request in requests:
