@@ -17,7 +17,11 @@ ping-pong runs quiet, then while a second process floods the controller with:
 It prints the round trip's median, p99 and max for each phase, and the delay the
 flood adds (p99 above the quiet run's), for the controller and, under the same floods,
 for round_trip.py's bare rclpy node (what any rclpy node on this machine suffers).
-The round trip includes this process's own wait for a core; so, from a controller
+This process's driver thread and its middleware's run at ``--thread-priority`` too, as
+the plant's do by default: a driver at ordinary scheduling waits for a core behind the
+flooder and the intake between taking a state's stamp and publishing it, and that
+wait is the driver's, not the controller's. The round trip includes this process's own
+wait for a core all the same; so, from a controller
 started for each phase, it also prints what the controller logs at its stop: how old
 each joint state was when its callback began (its stamp, the wall clock just before it
 was published, to the callback's start), the delay the issue bounds at 1 ms.
@@ -88,15 +92,32 @@ def answered_once(executor, publisher, state, answered) -> bool:
     return len(answered) > count
 
 
-def ping_pong(steps: int) -> np.ndarray:
-    """Round trips, s, of ``steps`` joint states answered by the controller."""
-    from rclpy.experimental import EventsExecutor
+def ping_pong(steps: int, thread_priority: int) -> np.ndarray:
+    """Round trips, s, of ``steps`` joint states answered by the controller; this thread
+    and the middleware's ``SCHED_FIFO`` at ``thread_priority`` meanwhile (0: ordinary),
+    as a driver's control thread (the plant's, by default), then ordinary again.
+    """
     from rclpy.node import Node
+
+    from rbfntsm_controller.nodes import realtime
+
+    node = Node("callback_delay_driver")
+    realtime.run_first(thread_priority, logger=node.get_logger(), what="driver")
+    try:
+        return _ping_pong(node, steps)
+    finally:
+        # what this thread starts next (the flooder, a controller) inherits its policy
+        realtime.set_fifo(0)
+        realtime.set_middleware_threads(0)
+        node.destroy_node()
+
+
+def _ping_pong(node, steps: int) -> np.ndarray:
+    from rclpy.experimental import EventsExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
-    node = Node("callback_delay_driver")
     answered = []
     node.create_subscription(Float64MultiArray, "/effort_controller/commands",
                              lambda msg: answered.append(time.perf_counter()),
@@ -125,7 +146,6 @@ def ping_pong(steps: int) -> np.ndarray:
         if len(answered) > count:
             trips.append(answered[-1] - sent)
     executor.shutdown()
-    node.destroy_node()
     return np.array(trips)
 
 
@@ -193,6 +213,11 @@ def main() -> int:
                         help="the floods to run (after the quiet phase)")
     parser.add_argument("--answerers", nargs="+", choices=("controller", "bare"),
                         default=["controller", "bare"], help="who answers, in turn")
+    parser.add_argument("--discovery", choices=("LOCALHOST", "SUBNET"), default="LOCALHOST",
+                        help="ROS_AUTOMATIC_DISCOVERY_RANGE: LOCALHOST (the tests'; Fast DDS "
+                             "then keeps shared memory, and a process joining can stall a "
+                             "writer 333 ms) or SUBNET (ROS 2's default: controller and "
+                             "driver over UDP only, docs/real-robot.md section 9)")
     parser.add_argument("--flood", choices=FLOODS, help=argparse.SUPPRESS)
     parser.add_argument("--serve-bare", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -205,12 +230,15 @@ def main() -> int:
         return 0
     import rclpy
 
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE=args.discovery)
     env.setdefault("ROS_DOMAIN_ID", "97")
     os.environ.update(env)
+    from rbfntsm_controller.nodes import middleware
+
+    middleware.prefer_udp_transport(os.environ)  # as the plant, a driver, does (SUBNET)
     rclpy.init()
     rows = []
-    ages: dict[str, tuple[float, float, float] | None] = {}
+    ages: dict[str, tuple[float, float, float, int, int] | None] = {}
     try:
         for name in args.answerers:
             if name == "controller":  # a controller per phase: its log has the state ages
@@ -220,7 +248,7 @@ def main() -> int:
                                                 stderr=subprocess.PIPE, text=True)
                     try:
                         wait_for_intake()
-                        figures = measure(phase, args.steps, env)
+                        figures = measure(phase, args.steps, env, args.thread_priority)
                     finally:
                         answerer.terminate()
                         log = answerer.communicate(timeout=20)[1]
@@ -231,7 +259,8 @@ def main() -> int:
                                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
             try:
                 for phase in ("quiet", *args.floods):
-                    rows.append((name, phase, *measure(phase, args.steps, env)))
+                    rows.append((name, phase, *measure(phase, args.steps, env,
+                                                         args.thread_priority)))
             finally:
                 answerer.terminate()
                 answerer.wait(timeout=20)
@@ -248,15 +277,16 @@ def main() -> int:
         # before it published) to the start of its callback, i.e. transport plus any wait
         # for the control loop's turn; 50 us bins
         print(f"\n{'controller: state age at the callback':<40}{'median us':>10}{'p99 us':>10}"
-              f"{'max us':>10}{'p99 added':>11}")
+              f"{'max us':>10}{'p99 added':>11}{'over 1 ms':>16}")
         base = ages.get("quiet")
         for phase, figures in ages.items():
             if figures is None:
                 print(f"{phase:<40}{'(not in the log)':>30}")
                 continue
             added = figures[1] - base[1] if base else float("nan")
+            late = f"{figures[3]} of {figures[4]}"
             print(f"{phase:<40}{figures[0]:>10.0f}{figures[1]:>10.0f}{figures[2]:>10.0f}"
-                  f"{added:>11.0f}")
+                  f"{added:>11.0f}{late:>16}")
     return 0
 
 
@@ -279,14 +309,17 @@ def wait_for_intake(timeout: float = 60.0) -> None:
         node.destroy_node()
 
 
-def state_ages(log: str) -> tuple[float, float, float] | None:
-    """(median, p99, max) us of the controller's "state age at the callback" log line."""
-    found = re.search(r"state age at the callback median (\d+) us, p99 (\d+) us, max (\d+) us",
-                      log)
-    return None if found is None else (float(found[1]), float(found[2]), float(found[3]))
+def state_ages(log: str) -> tuple[float, float, float, int, int] | None:
+    """(median, p99, max) us of the controller's "state age at the callback" log line,
+    and how many of how many states were over 1 ms old."""
+    found = re.search(r"state age at the callback median (\d+) us, p99 (\d+) us, max (\d+) us, "
+                      r"over 1 ms (\d+) of (\d+)", log)
+    return None if found is None else (float(found[1]), float(found[2]), float(found[3]),
+                                       int(found[4]), int(found[5]))
 
 
-def measure(phase: str, steps: int, env: dict[str, str]) -> tuple[float, float, float]:
+def measure(phase: str, steps: int, env: dict[str, str],
+            thread_priority: int) -> tuple[float, float, float]:
     """Median, p99 and max round trip, us, of one phase (a flooding process running)."""
     flooder = None
     if phase != "quiet":
@@ -297,7 +330,7 @@ def measure(phase: str, steps: int, env: dict[str, str]) -> tuple[float, float, 
         time.sleep(1.0)
     print(f"[callback_delay] {phase}: {steps} round trips ...", file=sys.stderr, flush=True)
     try:
-        trips = ping_pong(steps) * 1e6
+        trips = ping_pong(steps, thread_priority) * 1e6
     finally:
         if flooder is not None:
             flooder.terminate()

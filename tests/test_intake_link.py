@@ -6,6 +6,7 @@ replies queued, a silent or closed controller turned into a refusal, not a hang.
 from __future__ import annotations
 
 import socket
+import struct
 import threading
 
 import numpy as np
@@ -14,6 +15,8 @@ import pytest
 from rbfntsm_controller.conversions import trajectory_from_msg
 from rbfntsm_controller.execution import GoalEvent, Outcome
 from rbfntsm_controller.nodes.intake_link import (
+    FRAME_HEADER,
+    MAX_FRAME_BYTES,
     DurationFields,
     GoalFields,
     GoalsEnded,
@@ -100,3 +103,49 @@ def test_values_that_are_not_replies_are_queued_in_order(ends):
     controller.send(Reply(99, None))
     controller.send(GoalsEnded(()))
     assert intake.incoming.get(timeout=5.0) == GoalsEnded(())
+
+
+def test_a_prepared_10000_point_trajectory_arrives_whole_its_arrays_out_of_band(ends):
+    from rbfntsm_controller.params import load_controller_params
+    from rbfntsm_controller.session import PreparedGoal, prepare_trajectory
+
+    from paths import CONFIG_DIR
+
+    controller, intake = ends
+    params = load_controller_params(CONFIG_DIR / "paper_2dof_stable.yaml")
+    trajectory = table(10_000)
+    prepared = prepare_trajectory(params, trajectory, 10**18)
+    assert isinstance(prepared, PreparedGoal)
+    intake.send((7, TrajectoryRequest("topic", 10**18, trajectory, 10_000, prepared=prepared)))
+    seq, request = controller.incoming.get(timeout=5.0)
+    assert seq == 7 and request.points == 10_000
+    sent, came = prepared.prepared.segments, request.prepared.prepared.segments
+    assert came.point_ns == sent.point_ns
+    for name in ("times", "position", "velocity", "acceleration"):
+        np.testing.assert_array_equal(getattr(came.segments, name), getattr(sent.segments, name))
+    np.testing.assert_array_equal(request.trajectory.points.positions, trajectory.points.positions)
+    assert request.prepared.status == prepared.status
+
+
+def test_a_frame_claiming_more_than_a_gibibyte_ends_the_link_not_the_memory():
+    ours, theirs = socket.socketpair()
+    link = Link(ours, name="c")
+    try:
+        theirs.sendall(FRAME_HEADER.pack(MAX_FRAME_BYTES + 1, 0))
+        assert link.closed.wait(5.0), "the link did not end"
+        assert link.incoming.empty()
+    finally:
+        link.close()
+        theirs.close()
+
+
+def test_the_end_of_the_other_side_mid_frame_ends_the_link():
+    ours, theirs = socket.socketpair()
+    link = Link(ours, name="c")
+    try:
+        theirs.sendall(FRAME_HEADER.pack(100, 1) + struct.pack("!Q", 10) + b"partial")
+        theirs.close()
+        assert link.closed.wait(5.0), "the link did not end"
+        assert link.incoming.empty()
+    finally:
+        link.close()

@@ -16,7 +16,15 @@ def test_the_state_ages_give_median_p99_and_max_in_the_log_line():
     assert timer.age_percentile_us(99) == 2050.0
     line = timer.summary()
     assert line.startswith("100 control steps, joint state -> command mean 20 us, max 20 us")
-    assert line.endswith("state age at the callback median 150 us, p99 2050 us, max 7300 us")
+    assert line.endswith("state age at the callback median 150 us, p99 2050 us, max 7300 us, "
+                         "over 1 ms 2 of 100")
+
+
+def test_a_state_is_late_from_1_ms_old_on():
+    timer = StepTimer()
+    for age in (999_999, 1_000_000, 30_000_000):
+        timer.add(20_000, age)
+    assert timer.summary().endswith("over 1 ms 2 of 3")
 
 
 def test_without_wall_clock_stamps_no_age_is_claimed():

@@ -95,6 +95,8 @@ class StepTimer:
 
     AGE_BIN_NS = 50_000
     AGE_BINS = 2000  # up to 100 ms; older states count in the last bin
+    LATE_NS = 1_000_000
+    """A state this old at its callback's start is counted late (issue 9's bound)."""
 
     def __init__(self) -> None:
         self.count = 0
@@ -132,8 +134,10 @@ class StepTimer:
                 f"mean {self.total_ns / self.count / 1e3:.0f} us, max {self.max_ns / 1e3:.0f} us")
         median, p99 = self.age_percentile_us(50), self.age_percentile_us(99)
         if median is not None and p99 is not None:
+            late = int(self._ages[self.LATE_NS // self.AGE_BIN_NS:].sum())
             line += (f"; state age at the callback median {median:.0f} us, p99 {p99:.0f} us, "
-                     f"max {self._max_age_ns / 1e3:.0f} us")
+                     f"max {self._max_age_ns / 1e3:.0f} us, over 1 ms {late} of "
+                     f"{int(self._ages.sum())}")
         return line
 
 

@@ -11,19 +11,29 @@ feedback is.
 
 Either side sees the other's exit as the end of the link (EOF): the intake exits,
 the controller starts a new intake.
+
+The wire: one frame per value, a header (the pickle's length, the number of buffers
+and each one's length), the pickle (protocol 5), then the buffers. The arrays of a
+trajectory (a prepared 10000-point one holds 2.9 MB of them) go out of band: the
+reader receives them straight into their memory with ``socket.recv_into``, which
+releases the interpreter, so the control loop's thread is not held while they come.
+Unpickled in band, they held it 2.5 ms (the pickle's bytes are copied twice, into
+fresh memory, with the interpreter held), and the loop's joint-state callback began
+up to 3-6 ms late under a flood of such trajectories.
 """
 
 from __future__ import annotations
 
 import itertools
-import os
 import pickle
 import queue
 import socket
+import struct
 import threading
 from dataclasses import dataclass
-from multiprocessing.connection import Connection
 from typing import Any, NamedTuple
+
+import numpy as np
 
 from ..execution import GoalEvent
 from ..params import ControllerParams
@@ -33,6 +43,12 @@ from ..trajectory_status import TrajectoryStatus
 
 REPLY_TIMEOUT_S = 5.0
 """How long the intake waits for the controller's verdict before rejecting, s."""
+FRAME_HEADER = struct.Struct("!QI")
+"""A frame's header: the pickle's length, the number of out-of-band buffers."""
+BUFFER_LENGTH = struct.Struct("!Q")
+MAX_FRAME_BYTES = 1 << 30
+"""A frame longer than this is not from a peer of ours: the link ends (1 GiB; a
+trajectory at the size bounds, 10000 points of 64 joints, is about 100 MB)."""
 
 
 class ToleranceEntry(NamedTuple):
@@ -156,8 +172,7 @@ class Link:
     """
 
     def __init__(self, sock: socket.socket, *, name: str) -> None:
-        self._sock = sock  # kept to shut down: that ends a read blocked in the reader
-        self._connection = Connection(os.dup(sock.fileno()))
+        self._sock = sock  # shut down by close(): that ends a read blocked in the reader
         self._send_lock = threading.Lock()
         self._seq = itertools.count(1)
         self._waiting: dict[int, tuple[threading.Event, list[Reply]]] = {}
@@ -170,12 +185,18 @@ class Link:
 
     def send(self, value: Any) -> None:
         """Send one value; ignored once the link is closed."""
-        data = pickle.dumps(value, protocol=pickle.HIGHEST_PROTOCOL)
+        buffers: list[pickle.PickleBuffer] = []
+        data = pickle.dumps(value, protocol=5, buffer_callback=buffers.append)
+        views = [buffer.raw() for buffer in buffers]
+        header = FRAME_HEADER.pack(len(data), len(views)) + b"".join(
+            BUFFER_LENGTH.pack(view.nbytes) for view in views)
         with self._send_lock:
             if self.closed.is_set():
                 return
             try:
-                self._connection.send_bytes(data)
+                self._sock.sendall(header + data)
+                for view in views:
+                    self._sock.sendall(view)
             except OSError:
                 self.closed.set()
 
@@ -208,10 +229,36 @@ class Link:
             self._sock.close()
         self._reader.join(timeout=1.0)
 
+    def _receive_into(self, memory: Any) -> None:
+        """Fill ``memory`` (a writable buffer) from the socket; EOFError at its end."""
+        view = memoryview(memory).cast("B")
+        while view.nbytes:
+            got = self._sock.recv_into(view)
+            if not got:
+                raise EOFError("the link ended")
+            view = view[got:]
+
+    def _receive_frame(self) -> Any:
+        header = bytearray(FRAME_HEADER.size)
+        self._receive_into(header)
+        length, count = FRAME_HEADER.unpack(header)
+        lengths = bytearray(BUFFER_LENGTH.size * count)
+        self._receive_into(lengths)
+        sizes = [length, *(size for (size,) in BUFFER_LENGTH.iter_unpack(lengths))]
+        if sum(sizes) > MAX_FRAME_BYTES:
+            raise EOFError(f"a frame of {sum(sizes)} bytes: not from the other end")
+        data = bytearray(length)
+        self._receive_into(data)
+        # np.empty: memory not filled first (with the interpreter held), only received into
+        buffers = [np.empty(size, dtype=np.uint8) for size in sizes[1:]]
+        for buffer in buffers:
+            self._receive_into(buffer)
+        return pickle.loads(data, buffers=buffers)
+
     def _read(self) -> None:
         try:
             while True:
-                value = pickle.loads(self._connection.recv_bytes())
+                value = self._receive_frame()
                 if isinstance(value, Reply):
                     with self._waiting_lock:
                         waiting = self._waiting.get(value.seq)
@@ -223,9 +270,7 @@ class Link:
         except (EOFError, OSError):
             pass
         finally:
-            with self._send_lock:
-                self.closed.set()
-                self._connection.close()
+            self.closed.set()
             with self._waiting_lock:
                 for done, _ in self._waiting.values():
                     done.set()

@@ -84,6 +84,7 @@ class IntakeProcess:
         if time.monotonic() - self._started_at < RESTART_INTERVAL_S:
             return False
         code = self._reap()
+        self._link.close()
         self.restarts += 1
         self._logger.error(f"the intake process (trajectories, goals) exited ({code}): "
                            "starting another")
