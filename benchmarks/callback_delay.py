@@ -311,7 +311,8 @@ def wait_for_intake(timeout: float = 60.0) -> None:
 
 def state_ages(log: str) -> tuple[float, float, float, int, int] | None:
     """(median, p99, max) us of the controller's "state age at the callback" log line,
-    and how many of how many states were over 1 ms old."""
+    and how many of how many states were over 1 ms old.
+    """
     found = re.search(r"state age at the callback median (\d+) us, p99 (\d+) us, max (\d+) us, "
                       r"over 1 ms (\d+) of (\d+)", log)
     return None if found is None else (float(found[1]), float(found[2]), float(found[3]),
