@@ -127,11 +127,15 @@ def test_a_prepared_10000_point_trajectory_arrives_whole_its_arrays_out_of_band(
     assert request.prepared.status == prepared.status
 
 
-def test_a_frame_claiming_more_than_a_gibibyte_ends_the_link_not_the_memory():
+@pytest.mark.parametrize("header", [FRAME_HEADER.pack(MAX_FRAME_BYTES + 1, 0),
+                                    FRAME_HEADER.pack(8, 2**32 - 1),
+                                    FRAME_HEADER.pack(8, 1) + struct.pack("!Q", 2**62)],
+                         ids=["pickle", "buffer count", "buffer"])
+def test_a_frame_claiming_more_than_a_gibibyte_ends_the_link_not_the_memory(header):
     ours, theirs = socket.socketpair()
     link = Link(ours, name="c")
     try:
-        theirs.sendall(FRAME_HEADER.pack(MAX_FRAME_BYTES + 1, 0))
+        theirs.sendall(header)
         assert link.closed.wait(5.0), "the link did not end"
         assert link.incoming.empty()
     finally:

@@ -49,6 +49,8 @@ BUFFER_LENGTH = struct.Struct("!Q")
 MAX_FRAME_BYTES = 1 << 30
 """A frame longer than this is not from a peer of ours: the link ends (1 GiB; a
 trajectory at the size bounds, 10000 points of 64 joints, is about 100 MB)."""
+MAX_FRAME_BUFFERS = 1 << 12
+"""Nor is a frame of more out-of-band buffers (a prepared goal has about ten)."""
 
 
 class ToleranceEntry(NamedTuple):
@@ -248,6 +250,9 @@ class Link:
         header = bytearray(FRAME_HEADER.size)
         self._receive_into(header)
         length, count = FRAME_HEADER.unpack(header)
+        if length > MAX_FRAME_BYTES or count > MAX_FRAME_BUFFERS:
+            raise EOFError(f"a frame of {length} bytes and {count} buffers: not from the "
+                           "other end")
         lengths = bytearray(BUFFER_LENGTH.size * count)
         self._receive_into(lengths)
         sizes = [length, *(size for (size,) in BUFFER_LENGTH.iter_unpack(lengths))]

@@ -3,7 +3,7 @@
 ros2_control's controller manager runs its update thread ``SCHED_FIFO`` at priority
 50 when it may, and warns when it may not. This stack's control loop and simulated
 plant do the same, at their ``thread_priority`` (1-99; 50 by default, as ros2_control;
-0: ordinary scheduling), and the recorder one step below them (40 by default). On a
+0: ordinary scheduling), and the recorder below them (40 by default). On a
 2-core machine running plant, controller, reference and recorder at 1 kHz, ordinary
 scheduling left the plant's timer and the controller's step queued behind the recorder
 and the trajectory intake: 60-84 % of the states answered, against 97-99.3 % with
