@@ -244,13 +244,12 @@ class Link:
         header = bytearray(FRAME_HEADER.size)
         self._receive_into(header)
         length, count = FRAME_HEADER.unpack(header)
-        if length > MAX_FRAME_BYTES or count > MAX_FRAME_BUFFERS:
-            raise EOFError(f"a frame of {length} bytes and {count} buffers: not from the "
-                           "other end")
+        if count > MAX_FRAME_BUFFERS:
+            raise EOFError(f"a frame of {count} buffers: not from the other end")
         lengths = bytearray(BUFFER_LENGTH.size * count)
         self._receive_into(lengths)
         sizes = [length, *(size for (size,) in BUFFER_LENGTH.iter_unpack(lengths))]
-        if sum(sizes) > MAX_FRAME_BYTES:
+        if sum(sizes) > MAX_FRAME_BYTES:  # checked before anything of that size exists
             raise EOFError(f"a frame of {sum(sizes)} bytes: not from the other end")
         data = bytearray(length)
         self._receive_into(data)
