@@ -151,12 +151,25 @@ def cell(tmp_path_factory) -> Iterator[Cell]:
         stop(controller, signal.SIGINT)
 
 
+GAP_ABORT = "joint states resumed after a gap"
+
+
 def test_the_paper_goal_ending_at_rest_succeeds_tracking_within_5_cm(cell):
-    start, law_start = len(cell.states), len(cell.law_states)
-    handle = cell.send(paper_goal_trajectory())
-    assert handle.accepted
-    response = cell.result(handle, 30.0)
-    assert response.status == GoalStatus.STATUS_SUCCEEDED
+    for attempt in range(2):
+        start, law_start = len(cell.states), len(cell.law_states)
+        handle = cell.send(paper_goal_trajectory())
+        assert handle.accepted
+        response = cell.result(handle, 30.0)
+        # A busy CI machine once held the states for 0.33 s (over half the state
+        # timeout): the gap watch aborted the goal and held, which is its job, not what
+        # this test checks. That one abort, with that reason, gets one more run.
+        if attempt == 0 and GAP_ABORT in response.result.error_string:
+            print(f"first run aborted: {response.result.error_string}; running it again")
+            cell.wait_at_rest()
+            continue
+        break
+    assert response.status == GoalStatus.STATUS_SUCCEEDED, (
+        response.result.error_string + "\n" + "\n".join(p.output() for p in cell.processes))
     assert response.result.error_code == FollowJointTrajectory.Result.SUCCESSFUL
     errors = cell.errors_since(start)
     # a law state for most of the 1100 steps of the run (a busy machine drops some
