@@ -18,6 +18,7 @@ import errno
 import functools
 import os
 import queue
+import subprocess
 import sys
 import threading
 from collections.abc import Callable
@@ -117,6 +118,28 @@ def test_a_thread_set_fifo_10_reports_it():
         assert (reason, policy) == (None, FIFO_10)
     else:  # refused: the reason, and the thread as it was
         assert isinstance(reason, str) and reason and policy == ORDINARY
+
+
+@pytest.mark.parametrize(("priority", "below"), [(50, 49), (2, 1), (1, 1), (0, 0)])
+def test_the_interpreter_threads_run_one_below_the_control_path(priority, below):
+    assert realtime.interpreter_priority(priority) == below
+
+
+def test_a_process_started_by_a_fifo_thread_in_ordinary_scheduling_is_ordinary():
+    def start() -> tuple:
+        assert realtime.set_fifo(10) is None
+        with realtime.ordinary_scheduling():
+            meanwhile = realtime.thread_policy(0)
+            child = subprocess.run(
+                [sys.executable, "-c", "import os; print(os.sched_getscheduler(0))"],
+                capture_output=True, text=True, check=True)
+        return meanwhile, int(child.stdout), realtime.thread_policy(0)
+
+    if not fifo_permitted():
+        pytest.skip("this machine refuses SCHED_FIFO (the nodes' tests check the warning)")
+    meanwhile, child_policy, after = in_thread(start)
+    assert meanwhile == ORDINARY and child_policy == os.SCHED_OTHER
+    assert after == FIFO_10  # as it was
 
 
 def test_middleware_threads_are_set_and_other_threads_left_alone(context):
