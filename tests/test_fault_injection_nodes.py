@@ -258,6 +258,16 @@ def alive(pid: int) -> bool:
     return state != "Z"
 
 
+def fifo_threads(pid: int) -> list[int]:
+    """The threads of process ``pid`` that run SCHED_FIFO."""
+    found = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        with contextlib.suppress(FileNotFoundError, ProcessLookupError):  # it ended meanwhile
+            if os.sched_getscheduler(int(task.name)) == os.SCHED_FIFO:
+                found.append(int(task.name))
+    return found
+
+
 def test_the_intake_killed_is_replaced_and_the_loop_never_stops_answering(tmp_path):
     """The intake (trajectory topic, action server) is a process of the controller's:
     killed, it is started again within a second or so; the control loop answers
@@ -276,6 +286,9 @@ def test_the_intake_killed_is_replaced_and_the_loop_never_stops_answering(tmp_pa
                  WAIT_S, message=lambda: process.output())
         second = wait_for(lambda: intake_pid(process.pid), WAIT_S, message="a new intake")
         assert second != first and not alive(first)
+        # started by the main thread, which runs SCHED_FIFO: it still decodes at ordinary
+        # scheduling, never before a joint state
+        assert fifo_threads(second) == [], fifo_threads(second)
         status = probe.send(trajectory_msg(["joint_a", "joint_b"], [(0.5, [0.2, -0.1])]))
         assert status["accepted"], status
 

@@ -238,28 +238,35 @@ def controller_threads(tmp_path: Path, priority: int | None,
     return process, threads
 
 
-def test_controller_node_runs_its_loop_and_middleware_fifo_not_its_main_thread(tmp_path):
+def test_controller_node_runs_its_loop_and_middleware_fifo_its_main_thread_one_below(tmp_path):
     process, threads = controller_threads(tmp_path, 10)
-    assert threads[process.pid][1:] == ORDINARY  # the main thread: trajectories, goals
     if not fifo_permitted():
         assert not fifo(threads)
         assert "control loop and middleware threads: cannot run SCHED_FIFO (" in process.stderr()
+        assert "main and intake link threads: cannot run SCHED_FIFO (" in process.stderr()
         return
-    running_first = fifo(threads)
-    assert {t[2] for t in running_first.values()} == {10}
+    # the main thread takes the interpreter the loop needs: it waits only for the loop
+    assert threads[process.pid][1:] == (os.SCHED_FIFO, 9)
+    own = {tid: t for tid, t in threads.items() if tid > 0}
+    assert {t[2] for t in fifo(own).values()} == {10, 9}
+    running_first = {tid: t for tid, t in own.items() if t[1:] == FIFO_10}
     assert any(comm.startswith("dds.") for comm, _, _ in running_first.values()), threads
     # the loop's thread is one of these (Python threads are all named like the process)
     assert any(not comm.startswith("dds.") for comm, _, _ in running_first.values()), threads
+    # the intake link's reader, besides the main thread (and what the main thread
+    # started since, with its policy)
+    assert sum(t[1:] == (os.SCHED_FIFO, 9) for t in own.values()) >= 2, threads
     assert "control loop and middleware threads: SCHED_FIFO priority 10" in process.stderr()
+    assert "main and intake link threads: SCHED_FIFO priority 9" in process.stderr()
 
 
 def test_by_default_the_controller_loop_and_middleware_run_fifo_50_as_ros2_control(tmp_path):
     process, threads = controller_threads(tmp_path, None)
-    assert threads[process.pid][1:] == ORDINARY
     intake = {tid: t for tid, t in threads.items() if tid < 0}
     assert intake and not fifo(intake), threads  # it decodes goals: never before a state
     if fifo_permitted():
-        assert {t[1:] for t in fifo(threads).values()} == {FIFO_50}
+        assert {t[1:] for t in fifo(threads).values()} == {FIFO_50, (os.SCHED_FIFO, 49)}
+        assert threads[process.pid][1:] == (os.SCHED_FIFO, 49)
         assert "control loop and middleware threads: SCHED_FIFO priority 50" in process.stderr()
     else:
         assert not fifo(threads)

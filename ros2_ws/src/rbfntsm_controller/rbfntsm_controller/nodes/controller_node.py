@@ -40,6 +40,7 @@ replay.
 from __future__ import annotations
 
 import queue
+import threading
 import time
 from collections import OrderedDict
 from collections.abc import Sequence
@@ -71,7 +72,7 @@ from ..names import (
 from ..params import ControllerParams, controller_schema, from_parameters
 from ..session import ControllerSession, PreparedGoal
 from ..trajectory_status import TrajectoryStatus
-from . import gc_pauses, middleware
+from . import gc_pauses, middleware, realtime
 from .control_loop import ControlLoop, LoopTopics
 from .controller_diagnostics import (
     DIAGNOSTICS_TOPIC,
@@ -172,6 +173,14 @@ class ControllerNode(LifecycleNode):
         self._loop = ControlLoop(
             self.context, f"{self.get_name()}_loop", self.get_namespace(), session, topics,
             use_sim_time=bool(self.get_parameter("use_sim_time").value), events=self._events)
+        # they take the interpreter the loop needs: preempted by an ordinary process while
+        # they hold it, they would hold the loop (realtime: priority inversion). Threads
+        # they start later (another intake's reader) take their policy.
+        realtime.run_threads_at(
+            realtime.interpreter_priority(params["thread_priority"]),
+            [threading.main_thread().native_id or 0,
+             *filter(None, [self._intake.reader_thread_id])], logger=self.get_logger(),
+            what="main and intake link threads")
         self._publish_parameters()
         self._send_params()
         gc_pauses.settle()

@@ -185,6 +185,12 @@ class Link:
         self._reader = threading.Thread(target=self._read, name=name, daemon=True)
         self._reader.start()
 
+    @property
+    def reader_thread_id(self) -> int:
+        """The native id of the reader thread."""
+        assert self._reader.native_id is not None, "started in the constructor"
+        return self._reader.native_id
+
     def send(self, value: Any) -> None:
         """Send one value; ignored once the link is closed."""
         buffers: list[pickle.PickleBuffer] = []

@@ -19,6 +19,7 @@ from typing import Any
 
 from rclpy.impl.rcutils_logger import RcutilsLogger
 
+from . import realtime
 from .intake_link import Link, Reply, Request
 
 RESTART_INTERVAL_S = 1.0
@@ -59,11 +60,18 @@ class IntakeProcess:
         command = [sys.executable, "-m", MODULE, "--link-fd", str(theirs.fileno()),
                    "--settings", json.dumps(self._settings)]
         try:
-            self._process = subprocess.Popen(command, pass_fds=(theirs.fileno(),))
+            # the intake decodes goals: it must never run before a joint state
+            with realtime.ordinary_scheduling():
+                self._process = subprocess.Popen(command, pass_fds=(theirs.fileno(),))
         finally:
             theirs.close()
         self._link = Link(ours, name="intake_link")
         self._started_at = time.monotonic()
+
+    @property
+    def reader_thread_id(self) -> int | None:
+        """The native id of the link's reader thread (None before a start)."""
+        return None if self._link is None else self._link.reader_thread_id
 
     def requests(self) -> Iterator[tuple[int, Request]]:
         """The requests that came since the last call, oldest first."""

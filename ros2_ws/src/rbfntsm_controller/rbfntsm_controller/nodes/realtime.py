@@ -14,10 +14,15 @@ soak's bag lost 29 383 messages; at 40 it lost none of 1.79 million
 
 Which threads: the middleware's (Fast DDS receives a joint state in a thread of its
 own, named ``dds.*``, and hands it to the executor) and the one that spins the control
-path. Not the controller's main thread, which starts trajectories and serves
-parameter sets (nor its intake process, which decodes trajectories and goals): run
-first, it would delay the very joint states it must not delay. Nor other native
-threads (OpenBLAS's workers spin while they wait for work). A thread keeps the policy
+path, at ``thread_priority``. One step below them (:func:`interpreter_priority`), the
+controller's other threads that take the Python interpreter: its main thread (it
+starts trajectories, serves parameter sets) and the reader of the intake's link. The
+loop needs the interpreter to run at all: an ordinary thread holding it, preempted by
+any ordinary process of the machine, made the loop wait behind that process (priority
+inversion); one step below, such a thread only waits for the control path. Not the
+intake process, which decodes trajectories and goals: it is started, and stays, at
+ordinary scheduling (:func:`ordinary_scheduling`). Nor other native threads
+(OpenBLAS's workers spin while they wait for work). A thread keeps the policy
 of the thread that created it, so the middleware's threads are set by thread id once
 the node (and with it the DDS participant) exists. With another middleware than Fast
 DDS only the control path's thread is raised.
@@ -29,7 +34,9 @@ Without it the node logs one warning and runs with ordinary scheduling.
 
 from __future__ import annotations
 
+import contextlib
 import os
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -96,3 +103,42 @@ def run_first(priority: int, *, logger: Any, what: str, thread_id: int = 0) -> N
     else:
         logger.warning(f"{what}: cannot run SCHED_FIFO ({refused}), ordinary scheduling; "
                        f"{HOW_TO_ALLOW}")
+
+
+def interpreter_priority(priority: int) -> int:
+    """The priority, one below the control path's ``priority``, of a controller's other
+    threads that take the interpreter (0 for 0: ordinary scheduling).
+    """
+    return max(priority - 1, 1) if priority else 0
+
+
+def run_threads_at(priority: int, thread_ids: Iterable[int], *, logger: Any,
+                   what: str) -> None:
+    """Threads ``thread_ids`` (0: the calling one) ``SCHED_FIFO`` at ``priority``
+    (nothing for 0), logged under ``what``: done, or the reason and ordinary scheduling.
+    """
+    if priority == 0:
+        return
+    for thread_id in thread_ids:
+        refused = set_fifo(priority, thread_id)
+        if refused is not None:
+            logger.warning(f"{what}: cannot run SCHED_FIFO ({refused}), ordinary scheduling; "
+                           f"{HOW_TO_ALLOW}")
+            return
+    logger.info(f"{what}: SCHED_FIFO priority {priority}")
+
+
+@contextlib.contextmanager
+def ordinary_scheduling() -> Iterator[None]:
+    """The calling thread at ordinary scheduling meanwhile, then as it was: a process it
+    starts (which takes its policy) begins, and stays, at ordinary scheduling.
+    """
+    policy, priority = thread_policy(0)
+    if policy == os.SCHED_OTHER:
+        yield
+        return
+    set_fifo(0)
+    try:
+        yield
+    finally:
+        os.sched_setscheduler(0, policy, os.sched_param(priority))
