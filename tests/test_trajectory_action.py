@@ -160,9 +160,11 @@ def test_the_paper_goal_ending_at_rest_succeeds_tracking_within_5_cm(cell):
         handle = cell.send(paper_goal_trajectory())
         assert handle.accepted
         response = cell.result(handle, 30.0)
-        # A busy CI machine once held the states for 0.33 s (over half the state
-        # timeout): the gap watch aborted the goal and held, which is its job, not what
-        # this test checks. That one abort, with that reason, gets one more run.
+        # Under LOCALHOST discovery (the tests') Fast DDS's shared memory can stall a
+        # writer 333 ms for a process that joins the graph (docs/real-robot.md, section
+        # 9); a CI run met it: "a gap of 0.326 s". The gap watch then aborts the goal
+        # and holds, which is its job, not what this test checks. That one abort, with
+        # that reason, gets one more run.
         if attempt == 0 and GAP_ABORT in response.result.error_string:
             print(f"first run aborted: {response.result.error_string}; running it again")
             cell.wait_at_rest()

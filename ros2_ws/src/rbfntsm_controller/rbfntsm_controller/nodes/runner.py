@@ -22,7 +22,8 @@ plant_node, send_trajectory) has ``main()`` call :func:`run_node`:
    callbacks (bag_player's pacing), and returns the longest wait it allows.
 4. ``before_shutdown(node)``: spinning is over, the context still valid, so the node
    can still publish its last message (the controller's zero effort) or close what
-   it writes (the recorder's bag). Then the executor, the node and the context go.
+   it writes (the recorder's bag). Then the executor, the node (all of it:
+   :func:`destroy_node_fully`) and the context go.
 
 A library error while running (in a callback, ``step`` or ``before_shutdown``) is
 logged fatal and gives :data:`RUN_ERROR_CODE`; otherwise ``main()`` returns
@@ -159,5 +160,26 @@ def _run(node: N, stop: StopRequest, *, done: Callable[[N], bool],
             failed = True
         finally:
             executor.shutdown()
-            node.destroy_node()
+            destroy_node_fully(node)
     return RUN_ERROR_CODE if failed else exit_code(node)
+
+
+def destroy_node_fully(node: Node) -> None:
+    """``node.destroy_node()``, and what it leaves alive in this rclpy (7.1.6).
+
+    An action server or client (a waitable of the node) and a lifecycle node's state
+    machine each hold the rcl node, so ``destroy_node`` alone leaves it, and with it the
+    process's DDS participant and rmw's graph thread, alive until the process exits.
+    There Fast DDS's exit handler deleted the participant while that thread still
+    waited on it: heap corruption ("malloc_consolidate(): unaligned fastbin chunk
+    detected", SIGABRT) after a clean stop, in 1 of 8 to 30 stops of a controller whose
+    main thread ran SCHED_FIFO. Destroyed here, the participant goes with the last node.
+    """
+    for waitable in list(node.waitables):
+        destroy = getattr(waitable, "destroy", None)  # ActionServer, ActionClient
+        if callable(destroy):
+            destroy()
+    state_machine = getattr(node, "_state_machine", None)  # rclpy.lifecycle's, private
+    node.destroy_node()
+    if state_machine is not None:
+        state_machine.destroy_when_not_in_use()
