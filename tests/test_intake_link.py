@@ -120,7 +120,8 @@ def test_a_prepared_10000_point_trajectory_arrives_whole_its_arrays_out_of_band(
     seq, request = controller.incoming.get(timeout=5.0)
     assert seq == 7 and request.points == 10_000
     sent, came = prepared.prepared.segments, request.prepared.prepared.segments
-    assert came.point_ns == sent.point_ns
+    assert came.point_ns.dtype == np.int64
+    np.testing.assert_array_equal(came.point_ns, sent.point_ns)
     for name in ("times", "position", "velocity", "acceleration"):
         np.testing.assert_array_equal(getattr(came.segments, name), getattr(sent.segments, name))
     np.testing.assert_array_equal(request.trajectory.points.positions, trajectory.points.positions)

@@ -44,7 +44,7 @@ def sampled(trajectory, rng, join_ns, now_ns):
     sampler = TrajectorySampler(accepted, rng.normal(size=3), rng.normal(size=3),
                                 join_ns=join_ns, segments=segments)
     stamps = np.linspace(join_ns - S // 10, sampler.end_ns + S // 10, 61).astype(np.int64)
-    return (segments.point_ns, sampler.end_ns, sampler.times.tolist(),
+    return (segments.point_ns.tolist(), sampler.end_ns, sampler.times.tolist(),
             [tuple(np.asarray(part).tolist() for part in sampler.sample(int(stamp)))
              for stamp in stamps],
             [(point.time, point.positions.tolist()) for point in sampler.points])
@@ -150,5 +150,5 @@ def test_point_times_past_int64_nanoseconds_are_rounded_as_python_does():
     for trajectory in (JointTrajectory(JOINTS, tuple(points), start_ns),
                        JointTrajectory(JOINTS, as_table(points), start_ns)):
         accepted = accept_trajectory(trajectory, JOINTS, S)
-        assert trajectory_segments(accepted).point_ns == (
-            start_ns + S, start_ns + round(1e10 * 1e9))
+        assert trajectory_segments(accepted).point_ns.tolist() == [
+            start_ns + S, start_ns + round(1e10 * 1e9)]
