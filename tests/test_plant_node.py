@@ -377,3 +377,24 @@ def test_a_diverged_arm_ends_the_node_with_exit_code_3(tmp_path):
         plant.stop()
     assert code == DIVERGED_EXIT_CODE == 3, plant.log()
     assert "the arm diverged (non-finite state)" in plant.log()
+
+
+def test_the_clock_source_does_not_follow_its_own_clock(tmp_path):
+    # Launch files often set use_sim_time on every node: the plant publishing /clock
+    # must not also subscribe to it (each subscriber costs the publish of every step).
+    probe = Probe()
+    plant = Plant(tmp_path / "plant.log", lockstep=True, publish_clock=True, use_sim_time=True)
+    try:
+        def clock_endpoints() -> tuple[list[str], list[str]] | None:
+            node = probe.node
+            writers = [i.node_name for i in node.get_publishers_info_by_topic("/clock")]
+            readers = [i.node_name for i in node.get_subscriptions_info_by_topic("/clock")]
+            return (writers, readers) if "plant_node" in writers else None
+        assert probe.spin_until(lambda: clock_endpoints() is not None, STARTUP_S), plant.log()
+        probe.spin_for(0.5)  # a subscription made at start-up would be on the graph by now
+        writers, readers = clock_endpoints() or ([], [])
+        assert "plant_node" in writers and "plant_node" not in readers, readers
+        assert "use_sim_time ignored" in plant.log()
+    finally:
+        plant.stop()
+        probe.close()

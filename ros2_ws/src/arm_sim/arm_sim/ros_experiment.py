@@ -337,8 +337,14 @@ class LawRun:
                     f"custom_data:=['mode={self.settings.mode}', 'duration={self.duration:g}']",
                     # wall-clock bag timestamps: with sim time the recorder drops what
                     # it gets before its own first /clock (the trajectory status, say);
-                    # the criteria use the controller's stamp field anyway
-                    "timestamp_source:=system", sim)
+                    # the criteria use the controller's stamp field anyway. So it does
+                    # not follow /clock either (a /clock subscriber costs the plant's
+                    # publish of every lockstep step); /clock is recorded as a topic.
+                    # A lockstep run is not real time: at its default SCHED_FIFO 40 the
+                    # recorder took a core from the (ordinary) lockstep plant, which
+                    # waited for it every step (the loop 1.22 s, 0.87 s without).
+                    "timestamp_source:=system",
+                    *(["thread_priority:=0"] if self.lockstep else []))
         self._wait(executor, "the controller and the recorder",
                    lambda: (monitor.has_subscriber(JOINT_STATES_TOPIC, CONTROLLER_LOOP_NODE)
                             and monitor.has_subscriber(CONTROLLER_TRAJECTORY_TOPIC,

@@ -49,6 +49,7 @@ import rclpy.logging
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import (
     DurabilityPolicy,
     QoSCompatibility,
@@ -143,6 +144,13 @@ class PlantNode(Node):
         self._steady = steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._names_ns = 0  # steady time of the last look at the command publishers' names
         self._timer_clock = steady if session.sim_time_source else self.get_clock()
+        if session.sim_time_source and self.get_parameter("use_sim_time").value:
+            # The source of sim time does not follow it: rclpy's time source would
+            # subscribe to our own /clock, and each subscriber costs the publish of
+            # every step (about 75 us each in a lockstep run here).
+            self.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, False)])
+            self.get_logger().info("the plant is the time source (/clock): use_sim_time "
+                                   "ignored, its own clock is the steady clock")
         if session.lockstep:
             # Polls for subscribers before the start, then is the watchdog that
             # republishes a state nobody answered.
