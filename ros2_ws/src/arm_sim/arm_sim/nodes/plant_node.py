@@ -51,7 +51,6 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import (
-    DurabilityPolicy,
     QoSCompatibility,
     QoSProfile,
     ReliabilityPolicy,
@@ -70,6 +69,7 @@ from rbfntsm_controller.names import (
     PLANT_NODE,
 )
 from rbfntsm_controller.nodes import middleware, realtime
+from rbfntsm_controller.nodes.message_types import keep_last_qos
 from rbfntsm_controller.nodes.runner import run_node
 from rbfntsm_controller.nodes.schema_parameters import declared_values
 from rbfntsm_controller.parameters import parameters_yaml
@@ -135,9 +135,8 @@ class PlantNode(Node):
                            if settings["publish_clock"] else None)
         self._command_sub = self.create_subscription(Float64MultiArray, COMMAND_TOPIC,
                                                      self._on_command, reliable)
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self._parameters_pub = self.create_publisher(String, f"~/{PARAMETERS}", latched)
+        self._parameters_pub = self.create_publisher(
+            String, f"~/{PARAMETERS}", keep_last_qos(1, reliable=True, transient_local=True))
         self._parameters_pub.publish(String(data=parameters_yaml(PLANT_NODE, settings)))
         # The plant as time source must not wait for sim time: its timers run on
         # steady time; on the node clock, the timer's clock also stamps the states.

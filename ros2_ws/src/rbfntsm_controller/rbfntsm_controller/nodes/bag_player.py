@@ -123,7 +123,8 @@ class BagPlayer(Node):
             for answered_topic in set(verdicts.values())}
         self._by_topic = {topic.topic: self.create_publisher(
             message_class(topic.msgtype), topic.topic,
-            keep_last_qos(topic.depth, topic.reliable, topic.transient_local)) for topic in plan}
+            keep_last_qos(topic.depth, reliable=topic.reliable,
+                          transient_local=topic.transient_local)) for topic in plan}
         self._clock_pub = (self.create_publisher(Clock, CLOCK_TOPIC,
                                                  QoSProfile(depth=PLAYBACK_DEPTH))
                            if publish_clock else None)

@@ -52,7 +52,6 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 from std_msgs.msg import String
 
@@ -90,6 +89,7 @@ from .intake_link import (
     TrajectoryRequest,
 )
 from .intake_process import IntakeProcess
+from .message_types import keep_last_qos
 from .runner import run_node
 from .schema_parameters import declared_values, fill_unset_parameters
 
@@ -102,8 +102,7 @@ PREPARED_GOALS = 8
 is accepted; more would be a client that never completes the handshake)."""
 
 # Late joiners (`ros2 topic echo`, a recorder) get the parameters in effect.
-LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+LATCHED_QOS = keep_last_qos(1, reliable=True, transient_local=True)
 
 SUCCESS = TransitionCallbackReturn.SUCCESS
 FAILURE = TransitionCallbackReturn.FAILURE

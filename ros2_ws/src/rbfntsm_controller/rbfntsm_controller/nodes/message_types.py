@@ -22,7 +22,7 @@ def message_class(msgtype: str) -> type:
         raise BagError(f"message type {msgtype} is not installed: {exc}") from exc
 
 
-def keep_last_qos(depth: int, reliable: bool, transient_local: bool) -> QoSProfile:
+def keep_last_qos(depth: int, *, reliable: bool, transient_local: bool) -> QoSProfile:
     """Keep-last ``depth``, reliable or best effort, transient local or volatile."""
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST, depth=depth,

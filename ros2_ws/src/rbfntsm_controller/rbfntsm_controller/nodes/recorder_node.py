@@ -109,7 +109,8 @@ FLUSH_CHECK_PERIOD = 0.1
 
 def subscription_qos(policies: RequestPolicies) -> QoSProfile:
     """The QoS to subscribe with, from what the publishers offer."""
-    return keep_last_qos(SUBSCRIPTION_DEPTH, policies.reliable, policies.transient_local)
+    return keep_last_qos(SUBSCRIPTION_DEPTH, reliable=policies.reliable,
+                         transient_local=policies.transient_local)
 
 
 class RecorderNode(Node):
