@@ -172,7 +172,7 @@ def destroy_node_fully(node: Node) -> None:
     process's DDS participant and rmw's graph thread, alive until the process exits.
     There Fast DDS's exit handler deleted the participant while that thread still
     waited on it: heap corruption ("malloc_consolidate(): unaligned fastbin chunk
-    detected", SIGABRT) after a clean stop, in 1 of 8 to 30 stops of a controller whose
+    detected", SIGABRT) after a clean stop, in 4 of about 170 stops of a controller whose
     main thread ran SCHED_FIFO. Destroyed here, the participant goes with the last node.
     """
     for waitable in list(node.waitables):
