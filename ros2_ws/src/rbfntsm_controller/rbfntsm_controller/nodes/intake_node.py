@@ -59,7 +59,7 @@ from .intake_link import (
     TrajectoryRequest,
 )
 from .message_types import keep_last_qos
-from .runner import SPIN_SLICE_S
+from .runner import SPIN_SLICE_S, destroy_node_fully
 from .trajectory_action import TrajectoryActionServer
 from .trajectory_intake import TrajectoryCodec, trajectory_sizes
 
@@ -276,7 +276,7 @@ def main(argv: list[str] | None = None) -> int:
             pass
         finally:
             executor.shutdown()
-            node.destroy_node()
+            destroy_node_fully(node)  # its action server too (runner.destroy_node_fully)
     finally:
         link.close()
         rclpy.try_shutdown()
