@@ -330,6 +330,9 @@ class RosTestNode:
         """Stop spinning, destroy the node and shut the context down (idempotent)."""
         import rclpy
 
+        # an ActionClient made on the node would keep its participant to the exit handlers
+        from rbfntsm_controller.nodes.runner import destroy_node_fully
+
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=5.0)
@@ -338,7 +341,7 @@ class RosTestNode:
             if self.executor is not None:
                 self.executor.shutdown()
             if self.node is not None:
-                self.node.destroy_node()
+                destroy_node_fully(self.node)
         finally:
             self.executor = self.node = None
             if self.context is not None:
