@@ -22,15 +22,16 @@ from ros_processes import ros_env
 pytestmark = pytest.mark.ros
 
 SCRIPT = """
-import json, os, sys
+import json, sys
 import rclpy
+from rbfntsm_controller.nodes.realtime import middleware_threads
 from rbfntsm_controller.nodes.runner import destroy_node_fully
 
 def fast_dds_threads():
     names = (open(f"/proc/self/task/{task}/comm").read().strip()
-             for task in os.listdir("/proc/self/task"))
+             for task in middleware_threads())
     # the shared-memory watchdog is Fast DDS's one process-wide thread
-    return sorted(name for name in names if name.startswith("dds.") and name != "dds.shm.wdog")
+    return sorted(name for name in names if name != "dds.shm.wdog")
 
 kind = sys.argv[1]
 rclpy.init(args=sys.argv[2:])

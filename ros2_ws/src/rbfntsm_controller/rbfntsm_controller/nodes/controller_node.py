@@ -172,14 +172,14 @@ class ControllerNode(LifecycleNode):
         self._loop = ControlLoop(
             self.context, f"{self.get_name()}_loop", self.get_namespace(), session, topics,
             use_sim_time=bool(self.get_parameter("use_sim_time").value), events=self._events)
-        # they take the interpreter the loop needs: preempted by an ordinary process while
-        # they hold it, they would hold the loop (realtime: priority inversion). Threads
-        # they start later (another intake's reader) take their policy.
-        realtime.run_threads_at(
-            realtime.interpreter_priority(params["thread_priority"]),
-            [threading.main_thread().native_id or 0,
-             *filter(None, [self._intake.reader_thread_id])], logger=self.get_logger(),
-            what="main and intake link threads")
+        # The main thread and the intake link's reader take the interpreter the loop
+        # needs: preempted by an ordinary process while they hold it, they would hold
+        # the loop (realtime: priority inversion). Threads they start later (another
+        # intake's reader) take their policy.
+        threads = [threading.main_thread().native_id, self._intake.reader_thread_id]
+        realtime.run_threads_at(realtime.interpreter_priority(params["thread_priority"]),
+                                [thread for thread in threads if thread is not None],
+                                logger=self.get_logger(), what="main and intake link threads")
         self._publish_parameters()
         self._send_params()
         gc_pauses.settle()

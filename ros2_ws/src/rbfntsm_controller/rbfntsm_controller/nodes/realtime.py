@@ -95,14 +95,7 @@ def run_first(priority: int, *, logger: Any, what: str, thread_id: int = 0) -> N
     ``priority`` (nothing for 0), logged under ``what`` on ``logger`` (an rclpy logger):
     done, or the reason and ordinary scheduling.
     """
-    if priority == 0:
-        return
-    refused = set_middleware_threads(priority) or set_fifo(priority, thread_id)
-    if refused is None:
-        logger.info(f"{what}: SCHED_FIFO priority {priority}")
-    else:
-        logger.warning(f"{what}: cannot run SCHED_FIFO ({refused}), ordinary scheduling; "
-                       f"{HOW_TO_ALLOW}")
+    run_threads_at(priority, [thread_id], logger=logger, what=what, middleware=True)
 
 
 def interpreter_priority(priority: int) -> int:
@@ -112,20 +105,24 @@ def interpreter_priority(priority: int) -> int:
     return max(priority - 1, 1) if priority else 0
 
 
-def run_threads_at(priority: int, thread_ids: Iterable[int], *, logger: Any,
-                   what: str) -> None:
-    """Threads ``thread_ids`` (0: the calling one) ``SCHED_FIFO`` at ``priority``
-    (nothing for 0), logged under ``what``: done, or the reason and ordinary scheduling.
+def run_threads_at(priority: int, thread_ids: Iterable[int], *, logger: Any, what: str,
+                   middleware: bool = False) -> None:
+    """Threads ``thread_ids`` (0: the calling one), and with ``middleware`` the
+    middleware's first, ``SCHED_FIFO`` at ``priority`` (nothing for 0), logged under
+    ``what``: done, or the reason and ordinary scheduling.
     """
     if priority == 0:
         return
+    refused = set_middleware_threads(priority) if middleware else None
     for thread_id in thread_ids:
-        refused = set_fifo(priority, thread_id)
         if refused is not None:
-            logger.warning(f"{what}: cannot run SCHED_FIFO ({refused}), ordinary scheduling; "
-                           f"{HOW_TO_ALLOW}")
-            return
-    logger.info(f"{what}: SCHED_FIFO priority {priority}")
+            break
+        refused = set_fifo(priority, thread_id)
+    if refused is None:
+        logger.info(f"{what}: SCHED_FIFO priority {priority}")
+    else:
+        logger.warning(f"{what}: cannot run SCHED_FIFO ({refused}), ordinary scheduling; "
+                       f"{HOW_TO_ALLOW}")
 
 
 @contextlib.contextmanager
