@@ -34,6 +34,7 @@ from controller_probe import (
 )
 from rbfntsm_msgs.msg import LawState
 from rosgraph_msgs.msg import Clock
+from trajectory_msgs.msg import JointTrajectory as JointTrajectoryMsg
 
 from rbfntsm_controller.conversions import stamp_to_ns
 from rbfntsm_controller.nodes.controller_messages import StatePublishRate
@@ -297,6 +298,39 @@ def test_invalid_parameters_exit_non_zero_naming_the_parameter(tmp_path, text, n
     assert result.returncode == 1, result.output
     assert named in result.stderr, result.stderr
     assert "Traceback" not in result.output
+
+
+def test_reference_node_waits_for_every_subscription_it_is_told_of(tmp_path):
+    """wait_for_subscribers: 2 (the controller and a recorder): with one subscription it
+    does not publish (and gives up after match_timeout), with two both get the message."""
+    topic = "/reference_test/joint_trajectory"
+    args = ["--ros-args", "-p", "joints:=[joint_a]", "-p", f"topic:={topic}",
+            "-p", "wait_for_node:=''", "-p", "wait_for_subscribers:=2"]
+    with RosTestNode("reference_subscribers") as ros:
+        first = ros.subscribe(JointTrajectoryMsg, topic)
+        lonely = start_node([*REFERENCE, *args, "-p", "match_timeout:=3.0"],
+                            name="reference_node", log_dir=tmp_path / "one")
+        try:
+            wait_for(lambda: not lonely.running(), STARTUP_S + 3.0,
+                     message="reference_node to give up")
+        finally:
+            result = stop(lonely)
+        assert result.returncode == 1, result.output
+        assert ("a subscriber (2 subscriptions in all, 1 matched) did not subscribe to "
+                f"{topic} within 3.0 s") in result.stderr
+        assert len(first) == 0
+        second = ros.subscribe(JointTrajectoryMsg, topic)
+        reference = start_node([*REFERENCE, *args], name="reference_node",
+                               log_dir=tmp_path / "two")
+        try:
+            first.wait_for_count(1)
+            second.wait_for_count(1)
+            wait_for(lambda: not reference.running(), STARTUP_S,
+                     message="reference_node to exit")
+        finally:
+            result = stop(reference)
+        assert result.returncode == 0, result.output
+        assert list(first.messages[0].joint_names) == ["joint_a"]
 
 
 @pytest.mark.parametrize("args, logged", [

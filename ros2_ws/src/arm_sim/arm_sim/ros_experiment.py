@@ -384,8 +384,9 @@ class LawRun:
         for attempt in range(1, REFERENCE_ATTEMPTS + 1):
             known = len(monitor.statuses)
             name = "reference" if attempt == 1 else f"reference{attempt}"
+            # the recorder keeps the trajectory too: wait for its subscription as well
             reference = self._start(name, CONTROLLER_PACKAGE, "reference_node", sim,
-                                    *self._reference_joints())
+                                    "wait_for_subscribers:=2", *self._reference_joints())
             self._wait(executor, "reference_node to exit", _exited(reference),
                        STARTUP_TIMEOUT, alive=("controller", "recorder"))
             if reference.returncode != 0:

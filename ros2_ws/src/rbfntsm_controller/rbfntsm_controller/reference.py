@@ -43,6 +43,9 @@ REFERENCE_SCHEMA: tuple[ParameterSpec, ...] = (
                   "publish once this node subscribes to topic (a recorder listening is not "
                   "enough; the controller's trajectory topic is its intake's); empty: any "
                   "subscriber"),
+    ParameterSpec("wait_for_subscribers", "integer", 1,
+                  "and once this many subscriptions matched: 2 for the controller and a "
+                  "recorder, which would miss the trajectory matched later", ge=1),
     ParameterSpec("match_timeout", "double", 0.0,
                   "give up when nobody subscribes within this time (0: wait forever)",
                   unit="s", ge=0),

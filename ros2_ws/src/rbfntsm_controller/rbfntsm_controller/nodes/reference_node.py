@@ -70,6 +70,9 @@ class ReferenceNode(Node):
         if not self._receiver_matched():
             timeout = self._settings["match_timeout"]
             receiver = self._settings["wait_for_node"] or "a subscriber"
+            if self._settings["wait_for_subscribers"] > 1:
+                receiver += (f" ({self._settings['wait_for_subscribers']} subscriptions in all"
+                             f", {self._publisher.get_subscription_count()} matched)")
             if timeout > 0 and waited > timeout:
                 self.get_logger().error(f"{receiver} did not subscribe to "
                                         f"{self._settings['topic']} within {timeout} s")
@@ -96,15 +99,18 @@ class ReferenceNode(Node):
             self.done = True
 
     def _receiver_matched(self) -> bool:
-        """The controller (``wait_for_node``) subscribes and our publisher matched it.
+        """The controller (``wait_for_node``) subscribes, our publisher matched it, and
+        ``wait_for_subscribers`` subscriptions in all.
 
-        The controller's subscription is volatile: published before it matched, the
-        trajectory would be lost even though another subscriber (a recorder) got it.
+        Every subscription is volatile: published before it matched, the trajectory
+        would be lost to the controller even though a recorder got it, or the reverse.
         """
         matched = self._publisher.get_subscription_count()
+        if matched < self._settings["wait_for_subscribers"]:
+            return False
         wanted = self._settings["wait_for_node"]
-        if not wanted or matched == 0:
-            return matched > 0
+        if not wanted:
+            return True
         # The graph lists subscriptions as discovered; they are matched when our
         # publisher counts them all.
         known = self.get_subscriptions_info_by_topic(self._settings["topic"])
