@@ -30,10 +30,12 @@ SHELL ["/bin/bash", "-o", "pipefail", "-c"]
 
 # Build tools (present in ros:jazzy already; listed so the image says what it needs):
 # a C/C++ compiler for rbfntsm_msgs' generated type support (rosdep brings cmake,
-# ament_cmake and the rosidl generators from its package.xml).
+# ament_cmake and the rosidl generators from its package.xml) and, with the Python
+# headers, for rbfntsm_controller's laws/_libm.c.
 RUN apt-get update \
     && apt-get install -y --no-install-recommends \
-        build-essential python3-colcon-common-extensions python3-pip python3-rosdep \
+        build-essential python3-colcon-common-extensions python3-dev python3-pip \
+        python3-rosdep \
     && rm -rf /var/lib/apt/lists/*
 
 # The sources. Only what the build and the demo need (docker/Dockerfile.dockerignore

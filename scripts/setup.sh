@@ -160,7 +160,7 @@ hash_files() {  # hash_files DIR...: one hash of every file's path and content
     for d in "$@"; do
         [ -d "$d" ] || continue
         find "$d" \( -name __pycache__ -o -name '*.egg-info' \) -prune \
-            -o \( -type f -o -type l \) ! -name '*.pyc' -print0
+            -o \( -type f -o -type l \) ! -name '*.pyc' ! -name '*.so' -print0
     done | LC_ALL=C sort -z | xargs -0 -r sha256sum
 }
 

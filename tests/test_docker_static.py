@@ -45,6 +45,7 @@ ROSDEP_KEYS = {
     "pinocchio": "ros-jazzy-pinocchio",
     "example-robot-data": "ros-jazzy-example-robot-data",
     # system keys (rosdistro rosdep/python.yaml, ubuntu: entries)
+    "python3-dev": "python3-dev",
     "python3-numpy": "python3-numpy",
     "python3-yaml": "python3-yaml",
     "python3-matplotlib": "python3-matplotlib",

@@ -15,6 +15,8 @@
   <!-- interface packages: rbfntsm_msgs from this workspace; control_msgs from
        rosdep (ros-jazzy-control-msgs) on a native install, or the vendored subset
        in interfaces/ that scripts/setup.sh builds as an underlay on the pip one -->
+  <!-- laws/_libm.c: the Python headers (gcc comes with build-essential) -->
+  <build_depend>python3-dev</build_depend>
   <depend>rbfntsm_msgs</depend>
   <depend>control_msgs</depend>
   <exec_depend>rclpy</exec_depend>

@@ -2,7 +2,7 @@
 import glob
 import os
 
-from setuptools import find_packages, setup
+from setuptools import Extension, find_packages, setup
 
 package_name = 'rbfntsm_controller'
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -23,6 +23,13 @@ def config_data_files():
     return sorted(by_dir.items())
 
 
+# libm's exp and pow over arrays (laws/portable.py, which falls back to Python loops
+# without it): nothing that could change a result, no contraction, no vectorisation.
+LIBM = Extension(
+    package_name + '.laws._libm', [package_name + '/laws/_libm.c'], libraries=['m'],
+    extra_compile_args=['-O2', '-ffp-contract=off', '-fno-fast-math', '-fno-tree-vectorize'])
+
+
 setup(
     name=package_name,
     version='0.1.0',
@@ -32,8 +39,9 @@ setup(
         ('share/' + package_name, ['package.xml']),
         *config_data_files(),
     ],
+    ext_modules=[LIBM],
     install_requires=['setuptools'],
-    zip_safe=True,
+    zip_safe=False,
     maintainer='rbfntsm maintainers',
     maintainer_email='rbfntsm@example.org',
     description='Model-free RBFNN-HOMS nonsingular terminal sliding-mode torque control',

@@ -19,6 +19,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .errors import TrajectoryError
+from .laws.portable import vecmat
 from .trajectory_points import (
     PointTable,
     Segment,
@@ -376,7 +377,8 @@ class TrajectorySampler:
         start, _end, position, velocity, acceleration = piece
         dt = t - start
         powers = np.array((1.0, dt, dt * dt, dt * dt * dt, dt * dt * dt * dt, dt ** 5))
-        reference = Reference(powers @ position, powers[:5] @ velocity, powers[:4] @ acceleration)
+        reference = Reference(vecmat(powers, position), vecmat(powers[:5], velocity),
+                              vecmat(powers[:4], acceleration))
         if self._held:  # pieces shared with the table carry the points' own values there
             reference.position[self._held] = self._held_position
             reference.velocity[self._held] = 0.0

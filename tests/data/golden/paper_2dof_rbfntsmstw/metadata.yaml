@@ -31,10 +31,11 @@ rosbag2_bagfile_information:
       0.5\n      max_position: 1000.0\n      max_speed: 20.0\n      future_stamp_tolerance:
       0.5\n    watchdog:\n      still_position: 0.002\n      windup_effort: 0.2\n\
       \      stall_time: 0.3\n    max_trajectory_points: 10000\n    max_trajectory_joints:
-      64\n    state_timeout: 0.5\n    autostart: true\n    diagnostics_period: 1.0\n\
-      \    command_topic: /effort_controller/commands\n    joint_states_topic: /joint_states\n"
+      64\n    state_timeout: 0.5\n    autostart: true\n    state_publish_rate: 0.0\n\
+      \    thread_priority: 50\n    diagnostics_period: 1.0\n    command_topic: /effort_controller/commands\n\
+      \    joint_states_topic: /joint_states\n"
     controller_params_file: 
-      /tmp/rbfntsm-golden-fqhry6k6/attempt1/paper_2dof_rbfntsmstw/rbfntsmstw/controller_params.yaml
+      /tmp/rbfntsm-golden-e1ybmazu/attempt3/paper_2dof_rbfntsmstw/rbfntsmstw/controller_params.yaml
     controller_params_source: topic /rbfntsm_controller/parameters
     duration: '2'
     golden: 'tests/data/regenerate.py: config/paper_2dof_stable.yaml, rbfntsmstw,
@@ -50,28 +51,28 @@ rosbag2_bagfile_information:
       \      amplitude: []\n      frequency: 0.0\n      noise_std: []\n    noise:\n\
       \      position_std: 0.0\n      velocity_std: 0.0\n    seed: 0\n    command_timeout:
       0.5\n    exclusive_command: true\n    lockstep: true\n    publish_clock: true\n\
-      \    wait_for_subscribers: 2\n    lockstep_watchdog: 1.0\n    stop_after: 2.0\n\
-      \    start_time: 1.0\n"
+      \    thread_priority: 50\n    wait_for_subscribers: 2\n    lockstep_watchdog:
+      1.0\n    stop_after: 2.0\n    start_time: 1.0\n"
     recorder: rbfntsm_controller/recorder_node
-    recording_started: '2026-12-21T11:46:38.544905+00:00'
+    recording_started: '2026-12-25T13:41:10.516347+00:00'
     storage: mcap
     timestamp_source: system
-    use_sim_time: 'true'
+    use_sim_time: 'false'
   duration:
-    nanoseconds: 11481175496
+    nanoseconds: 12672041398
   files:
   - duration:
-      nanoseconds: 11481175496
-    message_count: 1076
+      nanoseconds: 12672041398
+    message_count: 1079
     path: paper_2dof_rbfntsmstw.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797853600078344902
-  message_count: 1076
+      nanoseconds_since_epoch: 1798206070962967746
+  message_count: 1079
   relative_file_paths:
   - paper_2dof_rbfntsmstw.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797853600078344902
+    nanoseconds_since_epoch: 1798206070962967746
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 200
@@ -114,7 +115,7 @@ rosbag2_bagfile_information:
       type: rbfntsm_msgs/msg/LawState
       type_description_hash: 
         RIHS01_0ceacc87a3ed1f91aa3c5234bf273054151998feb7946217eeed94ac6bd25912
-  - message_count: 270
+  - message_count: 273
     topic_metadata:
       name: /clock
       offered_qos_profiles: []
@@ -122,29 +123,6 @@ rosbag2_bagfile_information:
       type: rosgraph_msgs/msg/Clock
       type_description_hash: 
         RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
-  - message_count: 1
-    topic_metadata:
-      name: /rbfntsm_controller/trajectory_status
-      offered_qos_profiles:
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
-        durability: transient_local
-        history: unknown
-        lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
-        reliability: reliable
-      serialization_format: cdr
-      type: rbfntsm_msgs/msg/TrajectoryStatus
-      type_description_hash: 
-        RIHS01_97dd09dee22eacc6070a10c54816d7abfcae8231a9c4144488df214d1ebefec5
   - message_count: 1
     topic_metadata:
       name: /rbfntsm_controller/parameters
@@ -168,6 +146,29 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/String
       type_description_hash: 
         RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
+  - message_count: 1
+    topic_metadata:
+      name: /rbfntsm_controller/trajectory_status
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: transient_local
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: rbfntsm_msgs/msg/TrajectoryStatus
+      type_description_hash: 
+        RIHS01_97dd09dee22eacc6070a10c54816d7abfcae8231a9c4144488df214d1ebefec5
   - message_count: 1
     topic_metadata:
       name: /plant_node/parameters

@@ -18,6 +18,8 @@ from typing import Literal, NamedTuple
 import numpy as np
 import pinocchio as pin
 
+from rbfntsm_controller.laws.portable import tanh
+
 from ..errors import PlantError
 from .model import ArmModel
 
@@ -155,10 +157,11 @@ class ArmSimulator:
             torque = torque + self.arm.gravity(position)
         if self.friction is not None:
             torque = torque - (self.friction.viscous * velocity + self.friction.coulomb
-                               * np.tanh(velocity / self.friction.coulomb_velocity))
+                               * tanh(velocity / self.friction.coulomb_velocity))
         if self.disturbance is not None:
             d = self.disturbance
-            torque = torque + d.constant + d.amplitude * np.sin(2 * np.pi * d.frequency * self.time)
+            phase = 2 * math.pi * d.frequency * self.time
+            torque = torque + d.constant + d.amplitude * math.sin(phase)
             if d.noise_std.any():
                 torque = torque + self.rng.normal(0.0, 1.0, torque.shape) * d.noise_std
         return torque

@@ -17,6 +17,7 @@ import numpy as np
 from ..errors import InputError
 from ..parameters import ParameterSpec, PerJoint, SearchRange
 from .base import ControlLaw, joint_vector
+from .portable import matvec
 from .specs import Requirement
 from .tde import TimeDelayLaw
 
@@ -115,7 +116,7 @@ class ComputedTorque(ControlLaw):
 
     def _compute(self, q, dq, q_d, dq_d, ddq_d, period):
         switching = self.kd * (dq_d - dq) + self.kp * (q_d - q)
-        demand = (self.model.mass_matrix(q) @ (ddq_d + switching)
+        demand = (matvec(self.model.mass_matrix(q), ddq_d + switching)
                   + self.model.nonlinear_effects(q, dq))
         return demand, self._zeros, switching, self._zeros, self._zero_norms
 

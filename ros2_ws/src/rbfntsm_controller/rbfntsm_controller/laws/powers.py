@@ -3,17 +3,20 @@
 Conventions (see docs/control-law.md): the tracking error is ``e = q_d - q``,
 ``de = dq_d - dq`` and ``gamma = p / q`` with ``1 < gamma < 2``. Every fractional
 power is sign-preserving, ``sig(x, a) = sign(x) * |x|**a``: a plain ``x**a`` is
-NaN for a negative ``x`` in NumPy.
+NaN for a negative ``x`` in NumPy. Powers are :func:`.portable.power` (the C library's
+``pow``): the same last bit on every machine.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from .portable import power
+
 
 def sig(x: np.ndarray, exponent: float) -> np.ndarray:
     """Return ``sign(x) * |x|**exponent`` element-wise (finite for every real x)."""
-    return np.sign(x) * np.abs(x) ** exponent
+    return np.sign(x) * power(np.abs(x), exponent)
 
 
 def sliding_variable(error: np.ndarray, error_rate: np.ndarray,

@@ -18,6 +18,7 @@ from typing import Literal
 import numpy as np
 
 from ..errors import InputError
+from .portable import exp_into
 
 CentreLayout = Literal["diagonal", "grid"]
 InputPairing = Literal["wrap", "self"]
@@ -90,7 +91,7 @@ class RbfBank:
         """
         dx = first[:, None] - self.centre_x
         dy = second[:, None] - self.centre_y
-        return np.exp((dx * dx + dy * dy) * self.minus_inverse_two_sigma_squared)
+        return exp_into((dx * dx + dy * dy) * self.minus_inverse_two_sigma_squared)
 
     def split_norms(self, weights: np.ndarray) -> np.ndarray:
         """Euclidean norm of each network's weights, shape (n, 2)."""

@@ -28,18 +28,13 @@ import numpy as np
 from ..errors import InputError, ParameterError
 from ..parameters import ParameterSpec, PerJoint, SearchRange, check_value
 from .base import joint_vector
+from .portable import exp_into, matvec, power, power_floats, row_dots
 from .rbf import CentreLayout, InputPairing, RbfBank, input_partner
 from .sliding import TerminalSlidingLaw
 from .tde import TimeDelayLaw
 
 PYTHON_VECTORS_MAX = 4
 """Up to this many joints the fused step's (n,) arithmetic is done in Python floats."""
-
-try:  # np.einsum without its Python wrapper (optimize=False calls exactly this)
-    from numpy._core.multiarray import c_einsum as _row_dots_einsum
-except ImportError:  # pragma: no cover - another NumPy layout
-    _row_dots_einsum = np.einsum
-
 
 def _network_specs(network: int) -> tuple[ParameterSpec, ParameterSpec, ParameterSpec]:
     return (
@@ -145,8 +140,8 @@ class Rbfntsmstw(TerminalSlidingLaw):
     # vector arithmetic is done in Python floats (IEEE double, as NumPy's), the (n, J)
     # network arithmetic in preallocated buffers. Every floating-point operation is the
     # one of the unfused path, in the same order, and the transcendental ones (power,
-    # exp) and the reductions (einsum, reduceat, dot) stay the same NumPy calls on
-    # contiguous arrays, so the results are the same to the last bit
+    # exp) and the reductions (einsum, reduceat) are the same calls (.portable's), so
+    # the results are the same to the last bit
     # (tests/test_laws.py::test_rbfntsmstw_fused_step_is_bit_exact compares the two).
     # A subclass that overrides a part of the unfused path gets the unfused path.
 
@@ -161,8 +156,8 @@ class Rbfntsmstw(TerminalSlidingLaw):
         n, width = self.bank.used.shape
         size1 = self.bank.size1
         gamma = self.gamma
-        # one np.power for |de|^gamma, |de|^(gamma - 1), |de|^(2 - gamma)
-        self._exponents = np.repeat([gamma, gamma - 1.0, 2.0 - gamma], n)
+        # one power_floats for |de|^gamma, |de|^(gamma - 1), |de|^(2 - gamma)
+        self._exponents = np.repeat([gamma, gamma - 1.0, 2.0 - gamma], n).tolist()
         self._lambda_list = self.lambda_.tolist()
         self._equivalent_gain_list = self._equivalent_gain.tolist()
         self._partner_list = self._partner.tolist()
@@ -182,8 +177,8 @@ class Rbfntsmstw(TerminalSlidingLaw):
         # the (n,) part: Python floats up to PYTHON_VECTORS_MAX joints, NumPy beyond
         self._python_vectors = n <= PYTHON_VECTORS_MAX
         self._vector_rows = tuple(self._vector[k * n:(k + 1) * n] for k in range(4))
-        self._exponents_by_row = np.ascontiguousarray(self._exponents.reshape(3, n))
         self._powers = np.empty((3, n))
+        self._powers_flat = self._powers.reshape(-1)
         self._error_rate, self._magnitude, self._sign, self._term = (np.empty(n) for _ in range(4))
 
     def _compute(self, q, dq, q_d, dq_d, ddq_d, period):
@@ -192,7 +187,7 @@ class Rbfntsmstw(TerminalSlidingLaw):
         bank = self._bank
         tde = self._tde_estimate(dq, period)
         # TerminalSlidingLaw._acceleration_term: e = q_d - q, de = dq_d - dq, sign(de),
-        # |de|^gamma, |de|^(gamma - 1), |de|^(2 - gamma) (one np.power), S; and
+        # |de|^gamma, |de|^(gamma - 1), |de|^(2 - gamma) (one power_floats), S; and
         # _robust_term's inputs X_i = (S_i, S[P_i]), sqrt|S_i|, the rate |de|^(gamma-1) S L
         # into self._vector
         if self._python_vectors:
@@ -205,9 +200,9 @@ class Rbfntsmstw(TerminalSlidingLaw):
         np.multiply(distance, distance, out=distance)
         np.add(self._distance_x, self._distance_y, out=shaped)
         np.multiply(shaped, bank.minus_inverse_two_sigma_squared, out=shaped)
-        np.exp(shaped, out=shaped)
+        exp_into(shaped)
         np.multiply(self._shaped1, self._sqrt_sliding, out=self._shaped1)
-        switching = _row_dots_einsum("ij,ij->i", self._weights, shaped)
+        switching = row_dots(self._weights, shaped)
         step = self._scratch
         np.multiply(self._adaptation_gain, self._rate, out=step)
         np.multiply(step, shaped, out=step)
@@ -225,7 +220,7 @@ class Rbfntsmstw(TerminalSlidingLaw):
             norms = norms * scale
         self._pending_weights = weights
         # acceleration = gamma^-1 Lambda sign(de) |de|^(2-gamma) + u; tau = N + Mbar (ddq_d + a)
-        demand = tde + self.mbar.dot(finish(ddq_d, switching))
+        demand = tde + matvec(self.mbar, finish(ddq_d, switching))
         return demand, sliding, switching, tde, norms
 
     def _vectors_in_floats(self, q, dq, q_d, dq_d, period):
@@ -233,7 +228,7 @@ class Rbfntsmstw(TerminalSlidingLaw):
         n = self.n_joints
         error_rate = [b - a for a, b in zip(dq.tolist(), dq_d.tolist(), strict=True)]
         magnitude = [abs(v) for v in error_rate]
-        powers = np.power(np.array(magnitude * 3), self._exponents).tolist()
+        powers = power_floats(magnitude * 3, self._exponents)
         lambda_ = self._lambda_list
         signs = []
         sliding_list = []
@@ -265,7 +260,7 @@ class Rbfntsmstw(TerminalSlidingLaw):
         """
         error_rate = np.subtract(dq_d, dq, out=self._error_rate)
         np.abs(error_rate, out=self._magnitude)
-        np.power(self._magnitude, self._exponents_by_row, out=self._powers)
+        self._powers_flat[:] = power_floats(self._magnitude.tolist() * 3, self._exponents)
         sign = np.sign(error_rate, out=self._sign)
         sliding, partner, roots, rates = self._vector_rows
         term = self._term
@@ -291,8 +286,8 @@ class Rbfntsmstw(TerminalSlidingLaw):
         shaped = self.bank.activations(sliding, sliding[self._partner])
         # sqrt|S| multiplies network 1's columns (eq. 15 and eq. 27 alike)
         shaped[:, :self.bank.size1] *= np.sqrt(np.abs(sliding))[:, None]
-        switching = np.einsum("ij,ij->i", self._weights, shaped)
-        rate = error_rate_magnitude ** (self.gamma - 1.0) * sliding * period
+        switching = row_dots(self._weights, shaped)
+        rate = power(error_rate_magnitude, self.gamma - 1.0) * sliding * period
         weights = self._weights + self._adaptation_gain * rate[:, None] * shaped
         if self.leakage > 0.0:
             weights -= self.leakage * period * self._weights

@@ -52,6 +52,7 @@ import numpy as np
 
 from ..errors import InputError, ParameterError
 from ..parameters import ParameterSpec, SearchRange, check_value
+from .portable import exp_into, power, row_dots
 from .rbf import InputPairing, input_partner
 from .sliding import TerminalSlidingLaw
 from .tde import TimeDelayLaw
@@ -98,7 +99,7 @@ def normalised_activations(x: np.ndarray, y: np.ndarray, centre_x: np.ndarray,
     dx = x[:, None] - centre_x
     dy = y[:, None] - centre_y
     exponent = (dx * dx + dy * dy) * (-0.5 / (sigma * sigma))
-    h = np.exp(exponent - exponent.max(axis=1, keepdims=True))
+    h = exp_into(exponent - exponent.max(axis=1, keepdims=True))
     return h / h.sum(axis=1, keepdims=True)
 
 
@@ -187,7 +188,7 @@ class RbfntsmstwPlus(TerminalSlidingLaw):
         root = np.sqrt(np.abs(bounded))
         regressor = np.concatenate((h * root[:, None], h), axis=1)
         switching = self._output_gain * (self.stw_gain * np.sign(bounded) * root
-                                         + np.einsum("ij,ij->i", self._weights, regressor))
+                                         + row_dots(self._weights, regressor))
         # The gradient averaged over this sample and the last: a TDE with a thin margin
         # makes S alternate from one sample to the next, which the weights must not learn.
         if self._last_gradient is None:
@@ -196,7 +197,7 @@ class RbfntsmstwPlus(TerminalSlidingLaw):
             signal = 0.5 * (bounded + self._last_gradient[0])
             gradient = 0.5 * (regressor + self._last_gradient[1])
         self._pending_gradient = (bounded, regressor)
-        rate = error_rate_magnitude ** (self.gamma - 1.0) * signal * period
+        rate = power(error_rate_magnitude, self.gamma - 1.0) * signal * period
         weights = self._weights + self._adaptation_gain * rate[:, None] * gradient
         if self.leakage > 0.0:
             weights -= self.leakage * period * self._weights

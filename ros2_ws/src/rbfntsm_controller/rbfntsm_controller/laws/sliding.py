@@ -20,6 +20,7 @@ import numpy as np
 
 from ..parameters import ParameterSpec, PerJoint, SearchRange
 from .base import check_gamma, joint_vector
+from .portable import power
 from .powers import sig
 from .specs import LAMBDA, Requirement
 from .tde import TimeDelayLaw
@@ -58,9 +59,10 @@ class TerminalSlidingLaw(TimeDelayLaw):
         # this runs at every control step.
         sign = np.sign(error_rate)
         magnitude = np.abs(error_rate)
-        sliding = error + sign * magnitude ** self.gamma / self.lambda_
+        sliding = error + sign * power(magnitude, self.gamma) / self.lambda_
         switching, norms = self._robust_term(sliding, magnitude, period)
-        acceleration = self._equivalent_gain * sign * magnitude ** (2.0 - self.gamma) + switching
+        acceleration = (self._equivalent_gain * sign * power(magnitude, 2.0 - self.gamma)
+                        + switching)
         return acceleration, sliding, switching, norms
 
     @abc.abstractmethod

@@ -19,6 +19,7 @@ import numpy as np
 from ..errors import InputError, ParameterError
 from ..parameters import check_value
 from .base import ControlLaw, check_mbar
+from .portable import matvec
 from .specs import ACCELERATION_FILTER, Requirement
 
 
@@ -70,13 +71,13 @@ class TimeDelayLaw(ControlLaw):
                 acceleration = raw
         self._pending_velocity = dq
         self._pending_acceleration = acceleration
-        return self._torque_prev - self.mbar.dot(acceleration)  # .dot: 2x faster than @ here
+        return self._torque_prev - matvec(self.mbar, acceleration)
 
     def _compute(self, q, dq, q_d, dq_d, ddq_d, period):  # the control step's hot path
         tde = self._tde_estimate(dq, period)
         acceleration, sliding, switching, norms = self._acceleration_term(
             q_d - q, dq_d - dq, period)
-        demand = tde + self.mbar.dot(ddq_d + acceleration)
+        demand = tde + matvec(self.mbar, ddq_d + acceleration)
         return demand, sliding, switching, tde, norms
 
     def take_memory(self, other: TimeDelayLaw) -> None:
