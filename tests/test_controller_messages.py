@@ -4,11 +4,12 @@ import numpy as np
 import pytest
 from control_msgs.msg import JointTrajectoryControllerState
 from rbfntsm_msgs.msg import LawState
-from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64MultiArray
 
 from rbfntsm_controller.core import CoreOutput
 from rbfntsm_controller.laws.base import LawRecord
+from rbfntsm_controller.message_cdr import exact_cdr
 from rbfntsm_controller.nodes.controller_messages import ControllerStateMessages, StatePublishRate
 from rbfntsm_controller.trajectory import Reference
 
@@ -44,8 +45,9 @@ def test_serialised_state_and_law_state_hold_what_the_message_objects_hold(n):
         assert fields(deserialize_message(state, JointTrajectoryControllerState)) == \
             fields(messages.state), k
         assert fields(deserialize_message(law_state, LawState)) == fields(messages.law_state), k
-        assert len(state) == len(serialize_message(messages.state))
-        assert len(law_state) == len(serialize_message(messages.law_state))
+        # byte for byte the message's exact CDR: no bytes past its end, zero padding
+        assert state == exact_cdr(messages.state)
+        assert law_state == exact_cdr(messages.law_state)
         assert messages.state.header.stamp.nanosec == output.stamp_ns % 1_000_000_000
         command = deserialize_message(messages.command_cdr(output.effort), Float64MultiArray)
         assert fields(command) == fields(Float64MultiArray(data=output.effort.tolist()))

@@ -35,7 +35,7 @@ rosbag2_bagfile_information:
       \    thread_priority: 50\n    diagnostics_period: 1.0\n    command_topic: /effort_controller/commands\n\
       \    joint_states_topic: /joint_states\n"
     controller_params_file: 
-      /tmp/rbfntsm-golden-e1ybmazu/attempt1/paper_2dof_pid/pid/controller_params.yaml
+      /tmp/rbfntsm-golden-mbc3kbf_/attempt1/paper_2dof_pid/pid/controller_params.yaml
     controller_params_source: topic /rbfntsm_controller/parameters
     duration: '2'
     golden: 'tests/data/regenerate.py: config/paper_2dof_stable.yaml, pid, 2 s, lockstep'
@@ -53,25 +53,25 @@ rosbag2_bagfile_information:
       \    thread_priority: 50\n    wait_for_subscribers: 2\n    lockstep_watchdog:
       1.0\n    stop_after: 2.0\n    start_time: 1.0\n"
     recorder: rbfntsm_controller/recorder_node
-    recording_started: '2026-12-25T13:42:00.846874+00:00'
+    recording_started: '2026-12-25T14:11:42.864439+00:00'
     storage: mcap
     timestamp_source: system
     use_sim_time: 'false'
   duration:
-    nanoseconds: 10226537848
+    nanoseconds: 9646671735
   files:
   - duration:
-      nanoseconds: 10226537848
-    message_count: 1065
+      nanoseconds: 9646671735
+    message_count: 1039
     path: paper_2dof_pid.mcap
     starting_time:
-      nanoseconds_since_epoch: 1798206121288730481
-  message_count: 1065
+      nanoseconds_since_epoch: 1798207903211693433
+  message_count: 1039
   relative_file_paths:
   - paper_2dof_pid.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1798206121288730481
+    nanoseconds_since_epoch: 1798207903211693433
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 200
@@ -114,7 +114,7 @@ rosbag2_bagfile_information:
       type: rbfntsm_msgs/msg/LawState
       type_description_hash: 
         RIHS01_0ceacc87a3ed1f91aa3c5234bf273054151998feb7946217eeed94ac6bd25912
-  - message_count: 259
+  - message_count: 233
     topic_metadata:
       name: /clock
       offered_qos_profiles: []

@@ -35,7 +35,7 @@ rosbag2_bagfile_information:
       \    thread_priority: 50\n    diagnostics_period: 1.0\n    command_topic: /effort_controller/commands\n\
       \    joint_states_topic: /joint_states\n"
     controller_params_file: 
-      /tmp/rbfntsm-golden-e1ybmazu/attempt1/paper_2dof_rbfntsmstw_plus/rbfntsmstw_plus/controller_params.yaml
+      /tmp/rbfntsm-golden-mbc3kbf_/attempt1/paper_2dof_rbfntsmstw_plus/rbfntsmstw_plus/controller_params.yaml
     controller_params_source: topic /rbfntsm_controller/parameters
     duration: '2'
     golden: 'tests/data/regenerate.py: config/paper_2dof_stable.yaml, rbfntsmstw_plus,
@@ -54,25 +54,25 @@ rosbag2_bagfile_information:
       \    thread_priority: 50\n    wait_for_subscribers: 2\n    lockstep_watchdog:
       1.0\n    stop_after: 2.0\n    start_time: 1.0\n"
     recorder: rbfntsm_controller/recorder_node
-    recording_started: '2026-12-25T13:42:17.239650+00:00'
+    recording_started: '2026-12-25T14:11:57.866912+00:00'
     storage: mcap
     timestamp_source: system
     use_sim_time: 'false'
   duration:
-    nanoseconds: 12859231258
+    nanoseconds: 7490938704
   files:
   - duration:
-      nanoseconds: 12859231258
-    message_count: 1069
+      nanoseconds: 7490938704
+    message_count: 1025
     path: paper_2dof_rbfntsmstw_plus.mcap
     starting_time:
-      nanoseconds_since_epoch: 1798206137630959886
-  message_count: 1069
+      nanoseconds_since_epoch: 1798207918291292039
+  message_count: 1025
   relative_file_paths:
   - paper_2dof_rbfntsmstw_plus.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1798206137630959886
+    nanoseconds_since_epoch: 1798207918291292039
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 200
@@ -115,7 +115,7 @@ rosbag2_bagfile_information:
       type: rbfntsm_msgs/msg/LawState
       type_description_hash: 
         RIHS01_0ceacc87a3ed1f91aa3c5234bf273054151998feb7946217eeed94ac6bd25912
-  - message_count: 263
+  - message_count: 219
     topic_metadata:
       name: /clock
       offered_qos_profiles: []

@@ -35,7 +35,7 @@ rosbag2_bagfile_information:
       \    thread_priority: 50\n    diagnostics_period: 1.0\n    command_topic: /effort_controller/commands\n\
       \    joint_states_topic: /joint_states\n"
     controller_params_file: 
-      /tmp/rbfntsm-golden-e1ybmazu/attempt1/paper_2dof_rbfntsmstw_wallclock/rbfntsmstw/controller_params.yaml
+      /tmp/rbfntsm-golden-mbc3kbf_/attempt1/paper_2dof_rbfntsmstw_wallclock/rbfntsmstw/controller_params.yaml
     controller_params_source: topic /rbfntsm_controller/parameters
     duration: '2'
     golden: 'tests/data/regenerate.py: config/paper_2dof_stable.yaml, rbfntsmstw,
@@ -54,28 +54,28 @@ rosbag2_bagfile_information:
       \    thread_priority: 50\n    wait_for_subscribers: 2\n    lockstep_watchdog:
       1.0\n    stop_after: 0.0\n    start_time: 0.0\n"
     recorder: rbfntsm_controller/recorder_node
-    recording_started: '2026-12-25T13:42:55.922876+00:00'
+    recording_started: '2026-12-25T14:12:30.763645+00:00'
     storage: mcap
     timestamp_source: system
     use_sim_time: 'false'
   duration:
-    nanoseconds: 12802966956
+    nanoseconds: 13206382686
   files:
   - duration:
-      nanoseconds: 12802966956
-    message_count: 2155
+      nanoseconds: 13206382686
+    message_count: 2211
     path: paper_2dof_rbfntsmstw_wallclock.mcap
     starting_time:
-      nanoseconds_since_epoch: 1798206176390756222
-  message_count: 2155
+      nanoseconds_since_epoch: 1798207951127998736
+  message_count: 2211
   relative_file_paths:
   - paper_2dof_rbfntsmstw_wallclock.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1798206176390756222
+    nanoseconds_since_epoch: 1798207951127998736
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 656
+  - message_count: 655
     topic_metadata:
       name: /joint_states
       offered_qos_profiles: []
@@ -83,7 +83,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/JointState
       type_description_hash: 
         RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-  - message_count: 499
+  - message_count: 518
     topic_metadata:
       name: /effort_controller/commands
       offered_qos_profiles: []
@@ -99,7 +99,7 @@ rosbag2_bagfile_information:
       type: trajectory_msgs/msg/JointTrajectory
       type_description_hash: 
         RIHS01_179b33eba59d676f6d967ac71fe35e7ca2f64b2f3928f4a018cec115e213796e
-  - message_count: 498
+  - message_count: 517
     topic_metadata:
       name: /rbfntsm_controller/controller_state
       offered_qos_profiles: []
@@ -107,7 +107,7 @@ rosbag2_bagfile_information:
       type: control_msgs/msg/JointTrajectoryControllerState
       type_description_hash: 
         RIHS01_51d8dd89cc624cbe9daaeeb4d80d6de9b86168ffdc3be41fefc0953e3c26e480
-  - message_count: 498
+  - message_count: 517
     topic_metadata:
       name: /rbfntsm_controller/law_state
       offered_qos_profiles: []

@@ -35,7 +35,7 @@ rosbag2_bagfile_information:
       \    thread_priority: 50\n    diagnostics_period: 1.0\n    command_topic: /effort_controller/commands\n\
       \    joint_states_topic: /joint_states\n"
     controller_params_file: 
-      /tmp/rbfntsm-golden-e1ybmazu/attempt1/paper_2dof_stw/stw/controller_params.yaml
+      /tmp/rbfntsm-golden-mbc3kbf_/attempt1/paper_2dof_stw/stw/controller_params.yaml
     controller_params_source: topic /rbfntsm_controller/parameters
     duration: '2'
     golden: 'tests/data/regenerate.py: config/paper_2dof_stable.yaml, stw, 2 s, lockstep'
@@ -53,25 +53,25 @@ rosbag2_bagfile_information:
       \    thread_priority: 50\n    wait_for_subscribers: 2\n    lockstep_watchdog:
       1.0\n    stop_after: 2.0\n    start_time: 1.0\n"
     recorder: rbfntsm_controller/recorder_node
-    recording_started: '2026-12-25T13:40:22.072450+00:00'
+    recording_started: '2026-12-25T14:10:50.320388+00:00'
     storage: mcap
     timestamp_source: system
     use_sim_time: 'false'
   duration:
-    nanoseconds: 9792574160
+    nanoseconds: 12808640353
   files:
   - duration:
-      nanoseconds: 9792574160
-    message_count: 1080
+      nanoseconds: 12808640353
+    message_count: 1070
     path: paper_2dof_stw.mcap
     starting_time:
-      nanoseconds_since_epoch: 1798206022545451523
-  message_count: 1080
+      nanoseconds_since_epoch: 1798207850736925061
+  message_count: 1070
   relative_file_paths:
   - paper_2dof_stw.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1798206022545451523
+    nanoseconds_since_epoch: 1798207850736925061
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 200
@@ -114,7 +114,7 @@ rosbag2_bagfile_information:
       type: rbfntsm_msgs/msg/LawState
       type_description_hash: 
         RIHS01_0ceacc87a3ed1f91aa3c5234bf273054151998feb7946217eeed94ac6bd25912
-  - message_count: 274
+  - message_count: 264
     topic_metadata:
       name: /clock
       offered_qos_profiles: []

@@ -61,7 +61,7 @@ rosbag2_bagfile_information:
       1.0\n    command_topic: /effort_controller/commands\n    joint_states_topic:
       /joint_states\n"
     controller_params_file: 
-      /tmp/rbfntsm-golden-xcg2oga9/attempt1/ur5_rbfntsmstw/rbfntsmstw/controller_params.yaml
+      /tmp/rbfntsm-golden-mbc3kbf_/attempt1/ur5_rbfntsmstw/rbfntsmstw/controller_params.yaml
     controller_params_source: topic /rbfntsm_controller/parameters
     duration: '0.5'
     golden: 'tests/data/regenerate.py: config/ur5.yaml, rbfntsmstw, 0.5 s, lockstep'
@@ -79,25 +79,25 @@ rosbag2_bagfile_information:
       \    publish_clock: true\n    thread_priority: 50\n    wait_for_subscribers:
       2\n    lockstep_watchdog: 1.0\n    stop_after: 0.5\n    start_time: 1.0\n"
     recorder: rbfntsm_controller/recorder_node
-    recording_started: '2026-12-25T13:49:21.476118+00:00'
+    recording_started: '2026-12-25T14:12:10.964044+00:00'
     storage: mcap
     timestamp_source: system
     use_sim_time: 'false'
   duration:
-    nanoseconds: 11023438155
+    nanoseconds: 13411241336
   files:
   - duration:
-      nanoseconds: 11023438155
-    message_count: 1321
+      nanoseconds: 13411241336
+    message_count: 1319
     path: ur5_rbfntsmstw.mcap
     starting_time:
-      nanoseconds_since_epoch: 1798206562043518911
-  message_count: 1321
+      nanoseconds_since_epoch: 1798207931378633446
+  message_count: 1319
   relative_file_paths:
   - ur5_rbfntsmstw.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1798206562043518911
+    nanoseconds_since_epoch: 1798207931378633446
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 250
@@ -140,7 +140,7 @@ rosbag2_bagfile_information:
       type: rbfntsm_msgs/msg/LawState
       type_description_hash: 
         RIHS01_0ceacc87a3ed1f91aa3c5234bf273054151998feb7946217eeed94ac6bd25912
-  - message_count: 315
+  - message_count: 313
     topic_metadata:
       name: /clock
       offered_qos_profiles: []

@@ -18,8 +18,9 @@ of us a message), so the two per-step messages are also kept serialised
 (:class:`CdrPatch`): the CDR bytes ``rclpy.serialization.serialize_message`` gives for
 the filled message, written in place at offsets found once, and published as they
 are (``Publisher.publish(bytes)``). A test deserialises them and compares every field
-with the message objects filled from the same step (the bytes are rclpy's but for the
-alignment padding, which rclpy leaves as its buffer held it and no reader looks at).
+with the message objects filled from the same step. The bytes are rclpy's cut at the
+message's end, with the padding zeroed (:func:`..message_cdr.exact_cdr`: rclpy's run
+past the end, and strict readers such as rosbags refuse them).
 """
 
 from __future__ import annotations
@@ -43,6 +44,7 @@ from trajectory_msgs.msg import JointTrajectoryPoint
 from ..conversions import ns_to_stamp_fields
 from ..core import CoreOutput
 from ..execution import RESULT_CODES
+from ..message_cdr import exact_cdr
 from ..trajectory_status import TrajectoryStatus
 
 SOURCES = {"topic": TrajectoryStatusMsg.SOURCE_TOPIC, "action": TrajectoryStatusMsg.SOURCE_ACTION,
@@ -95,7 +97,7 @@ class CdrPatch:
             bools(msg, [False] * n)
         if stamped:
             msg.header.stamp.sec, msg.header.stamp.nanosec = 0, 0
-        template = serialize_message(msg)
+        template = exact_cdr(msg)  # cut at the message's end, padding zeroed
         if template[:2] != b"\x00\x01":
             raise RuntimeError("CdrPatch: the rmw does not serialise little-endian CDR")
         self.data = bytearray(template)
@@ -116,7 +118,7 @@ class CdrPatch:
             self.bools = np.frombuffer(self.data, dtype=np.uint8, count=n,
                                        offset=len(self.data) - n)
             bools(msg, [True] * n)
-            if serialize_message(msg)[-n:] != b"\x01" * n:
+            if exact_cdr(msg)[-n:] != b"\x01" * n:
                 raise RuntimeError("CdrPatch: the bool[] is not the message's last bytes")
             bools(msg, [False] * n)
         if stamped:
@@ -126,7 +128,8 @@ class CdrPatch:
 
     def _view(self, data: bytes, pattern: bytes, count: int) -> np.ndarray:
         offset = data.find(pattern)
-        if offset < 0 or data.find(pattern, offset + 1) >= 0 or len(data) != len(self.data):
+        if (offset < 0 or data.find(pattern, offset + 1) >= 0
+                or offset + len(pattern) > len(self.data)):
             raise RuntimeError("CdrPatch: cannot locate a field in the serialised message")
         return np.frombuffer(self.data, dtype="<f8", count=count, offset=offset)
 
