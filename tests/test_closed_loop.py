@@ -182,11 +182,23 @@ def test_lockstep_over_ros_equals_the_offline_loop(tmp_path, experiment):
             assert (tmp_path / law / "logs" / f"{name}.log").is_file()
 
 
+GAP_HOLD = "joint states resumed after a gap"
+"""The controller's log line when the gap watch held the arm."""
+
+
 @pytest.mark.ros
 def test_wallclock_over_ros_stays_close_to_offline(tmp_path, experiment):
     law = "rbfntsmstw"
-    result = rbfntsm_run(tmp_path, "--law", law, "--mode", "wallclock")
-    assert result.returncode == 0, result.stderr[-4000:]
+    for attempt in (1, 2):
+        out = tmp_path / f"attempt{attempt}"
+        result = rbfntsm_run(out, "--law", law, "--mode", "wallclock")
+        assert result.returncode == 0, result.stderr[-4000:]
+        # Under LOCALHOST discovery (the tests') Fast DDS's shared memory can stall a
+        # writer 333 ms (docs/real-robot.md, section 9): the gap watch then holds the
+        # arm, which is its job, not what this test checks. Once, that run is repeated.
+        controller_log = (out / law / "logs" / "controller.log").read_text()
+        if GAP_HOLD not in controller_log:
+            break
     got = json.loads(result.stdout)["results"][law]
     expected = offline_summary(experiment, law)
     # The plant steps exactly 10 ms per tick but stamps states with the wall clock,
@@ -196,14 +208,19 @@ def test_wallclock_over_ros_stays_close_to_offline(tmp_path, experiment):
     # (IATorque within 0.5 % on a quiet machine, 13 % at load 3, measured); the
     # errors grow from a very small base (0.3 mrad offline, 0.5-4 mrad measured),
     # so the bound is absolute: the arm still tracks, max |e| < 10 mrad.
-    assert not got["diverged"]
-    np.testing.assert_allclose(got["iatorque"], expected["iatorque"], rtol=0.25)
-    assert max(got["max_abs_error"]) < 0.01
+    # on a failure, the run's own log says what happened (a stall, a resent trajectory)
+    context = (f"run: {json.dumps(got)}\noffline: {json.dumps(expected, default=str)}\n"
+               f"rbfntsm-run's log:\n{result.stderr[-3000:]}\ncontroller's log:\n"
+               f"{controller_log[-3000:]}")
+    assert not got["diverged"], context
+    np.testing.assert_allclose(got["iatorque"], expected["iatorque"], rtol=0.25,
+                               err_msg=context)
+    assert max(got["max_abs_error"]) < 0.01, context
     # the loop answers (how many it answers is a benchmark figure: full_stack.py)
-    assert got["samples"] >= 0.5 * expected["samples"]
+    assert got["samples"] >= 0.5 * expected["samples"], context
     # zero effort after the controller is stopped: its last command is zero and the
     # plant applies it (the recorder, stopped last, saw both)
-    bag = tmp_path / law / "bag"
+    bag = out / law / "bag"
     commands = [np.asarray(m.data) for _, _, m in read_bag(bag, ["/effort_controller/commands"])]
     assert commands and not commands[-1].any() and commands[-2].any()
     efforts = [np.asarray(m.effort) for _, _, m in read_bag(bag, ["/joint_states"])]
