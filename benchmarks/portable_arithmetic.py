@@ -7,8 +7,8 @@
 Prints this process's NumPy SIMD level and OpenBLAS kernel; how many of 10^6 arguments
 ``np.exp``, ``np.power`` and ``np.tanh`` give another last bit than the C library
 (``rbfntsm_controller.laws.portable``'s functions); and the time of one call of each,
-NumPy's and the portable one, for the sizes of a control step (2 and 6 joints, a
-2-joint RBFNTSMSTW's 2 x 14 nodes, a 6-joint's 6 x 50).
+NumPy's and the portable one, for the sizes of a control step (2 and 7 joints; the RBF
+nodes of a 2- and a 7-joint RBFNTSMSTW with the configs' 18 + 25 nodes per joint).
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
 
 from rbfntsm_controller.laws import portable
 
-SIZES = {"2 joints": (2,), "6 joints": (6,), "2 x 14 nodes": (2, 14), "6 x 50 nodes": (6, 50)}
+SIZES = {"2 joints": (2,), "7 joints": (7,), "2 x 43 nodes": (2, 43), "7 x 43 nodes": (7, 43)}
 
 
 def openblas_kernel() -> str:
