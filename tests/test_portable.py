@@ -18,6 +18,8 @@ import pytest
 
 from rbfntsm_controller.laws import portable
 
+from golden import GOLDEN_BAGS, check_golden
+
 TESTS = Path(__file__).resolve().parent
 CPU_FLAGS = set(Path("/proc/cpuinfo").read_text().split()) if Path("/proc/cpuinfo").exists() \
     else set()
@@ -163,3 +165,10 @@ def test_exp_into_needs_a_contiguous_float64_buffer():
         portable.matvec(np.eye(3), np.ones(2))
     with pytest.raises(ValueError, match="vectors of its sizes"):
         portable.vecmat(np.ones(2), np.eye(3))
+
+
+def test_without_the_compiled_loops_the_golden_bags_replay_exactly(monkeypatch):
+    """A source tree used without colcon (no _libm): the Python loops, the same bits."""
+    monkeypatch.setattr(portable, "_libm", None)
+    for bag in GOLDEN_BAGS:
+        check_golden(bag)  # AssertionError with rbfntsm-replay's report
