@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rbfntsm_controller.laws import portable
+from rbfntsm_controller.laws import portable, sig
 
 from golden import GOLDEN_BAGS, check_golden
 
@@ -102,6 +102,22 @@ def test_power_is_the_c_librarys_pow(exponent):
     assert result.shape == base.shape
     np.testing.assert_array_equal(result, expected)
     assert portable.power_floats(base.ravel().tolist(), exponent) == expected.ravel().tolist()
+
+
+@pytest.mark.parametrize("compiled", [True, False], ids=["C loops", "Python loops"])
+def test_a_scalar_gives_a_scalar_and_an_array_its_shape(monkeypatch, compiled):
+    """As NumPy's ufuncs: sig(-2.0, 1.5) is a number, not a 1-element array."""
+    if not compiled:
+        monkeypatch.setattr(portable, "_libm", None)
+    for function, argument in ((lambda x: portable.power(x, 1.5), 2.0),
+                               (portable.exp, -1.0), (portable.tanh, 0.5)):
+        value = function(argument)
+        assert np.ndim(value) == 0 and isinstance(value, np.floating)
+        assert function(np.float64(argument)) == value
+        assert function([[argument, argument]]).shape == (1, 2)
+        assert function(np.full((3, 2), argument)[:, 0]).shape == (3,)  # a strided view
+    assert sig(-2.0, 1.5) == -(2.0 ** 1.5)
+    assert sig(np.array([-4.0, 0.0, 9.0]), 0.5).tolist() == [-2.0, 0.0, 3.0]
 
 
 def test_power_gives_ieee_special_values_not_errors():

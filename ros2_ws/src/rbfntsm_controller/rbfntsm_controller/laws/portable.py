@@ -76,22 +76,26 @@ def power_floats(bases: Sequence[float], exponents: Sequence[float] | float) -> 
 
 
 def power(base: np.ndarray, exponent: float) -> np.ndarray:
-    """``base ** exponent`` element-wise (the C library's ``pow``), same shape as ``base``.
+    """``base ** exponent`` element-wise (the C library's ``pow``), same shape as ``base``
+    (a scalar for a scalar).
 
     ``base`` is any float array (a negative base with a fractional exponent gives NaN,
     as ``np.power``); exponent 0.5 is ``np.sqrt``, correctly rounded everywhere.
     """
-    if exponent == 0.5:
-        with np.errstate(invalid="ignore"):
-            return np.sqrt(np.asarray(base, dtype=float))
-    if _libm is None:
-        return _power_in_python(np.asarray(base, dtype=float), exponent)
     if not (isinstance(base, np.ndarray) and base.dtype == np.float64
             and base.flags.c_contiguous):
-        base = np.ascontiguousarray(base, dtype=float)
-    result = np.empty(base.shape)
-    _libm.power_into(base, exponent, result)
-    return result
+        base = np.asarray(base, dtype=float)
+        if not base.flags.c_contiguous:
+            base = base.copy(order="C")
+    if exponent == 0.5:
+        with np.errstate(invalid="ignore"):
+            return np.sqrt(base)
+    if _libm is None:
+        result = _power_in_python(base, exponent)
+    else:
+        result = np.empty(base.shape)
+        _libm.power_into(base, exponent, result)
+    return result[()] if result.ndim == 0 else result  # a scalar for a scalar, as NumPy
 
 
 def _power_in_python(base: np.ndarray, exponent: float) -> np.ndarray:
@@ -119,14 +123,20 @@ def _exp_into_in_python(values: np.ndarray) -> np.ndarray:
 
 
 def exp(values: np.ndarray) -> np.ndarray:
-    """``exp`` element-wise (the C library's), a new array of the shape of ``values``."""
-    return exp_into(np.array(values, dtype=float, order="C"))
+    """``exp`` element-wise (the C library's), a new array of the shape of ``values``
+    (a scalar for a scalar).
+    """
+    result = exp_into(np.array(values, dtype=float, order="C"))
+    return result[()] if result.ndim == 0 else result
 
 
 def tanh(values: np.ndarray) -> np.ndarray:
-    """``tanh`` element-wise (the C library's), a new array of the shape of ``values``."""
+    """``tanh`` element-wise (the C library's), a new array of the shape of ``values``
+    (a scalar for a scalar).
+    """
     values = np.asarray(values, dtype=float)
-    return np.array(list(map(math.tanh, values.ravel().tolist()))).reshape(values.shape)
+    result = np.array(list(map(math.tanh, values.ravel().tolist()))).reshape(values.shape)
+    return result[()] if result.ndim == 0 else result
 
 
 def matvec(matrix: np.ndarray, vector: np.ndarray) -> np.ndarray:
