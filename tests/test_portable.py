@@ -172,11 +172,19 @@ def test_the_compiled_loops_give_the_python_loops_bits():
                                       [portable._ordered_dot(col, vector) for col in matrix.T])
 
 
-def test_exp_into_needs_a_contiguous_float64_buffer():
+@pytest.mark.parametrize("compiled", [True, False], ids=["C loops", "Python loops"])
+def test_exp_into_needs_a_contiguous_float64_buffer(monkeypatch, compiled):
+    """It fills the caller's buffer: never a copy of it."""
+    if not compiled:
+        monkeypatch.setattr(portable, "_libm", None)
     with pytest.raises(TypeError, match="C-contiguous float64"):
         portable.exp_into(np.zeros(4, dtype=np.float32))
     with pytest.raises((TypeError, ValueError)):
         portable.exp_into(np.zeros((4, 4))[:, 0])
+    frozen = np.zeros(3)
+    frozen.flags.writeable = False
+    with pytest.raises((TypeError, ValueError)):
+        portable.exp_into(frozen)
     with pytest.raises(ValueError, match="vectors of its sizes"):
         portable.matvec(np.eye(3), np.ones(2))
     with pytest.raises(ValueError, match="vectors of its sizes"):

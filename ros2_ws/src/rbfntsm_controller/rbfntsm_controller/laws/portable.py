@@ -113,6 +113,9 @@ def exp_into(values: np.ndarray) -> np.ndarray:
 
 
 def _exp_into_in_python(values: np.ndarray) -> np.ndarray:
+    if not (isinstance(values, np.ndarray) and values.dtype == np.float64
+            and values.flags.c_contiguous and values.flags.writeable):
+        raise TypeError("expected a C-contiguous float64 array")  # as _libm.c's
     flat = values.reshape(-1)  # a view: the caller's buffer is filled
     arguments = flat.tolist()
     try:
