@@ -90,7 +90,7 @@ class ControllerCore:
         if self._sampler is not None:
             return self._sampler.end_ns
         if self._pending is not None:
-            return int(self._pending.segments.point_ns[-1])
+            return self._pending.segments.end_ns
         return None
 
     @property

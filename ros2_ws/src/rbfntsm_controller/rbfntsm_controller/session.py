@@ -462,7 +462,7 @@ class ControllerSession:
         by = "a new goal" if goal_id is not None else "a trajectory on the topic"
         self._end_execution(Outcome.ABORTED, "INVALID_GOAL", f"preempted by {by}")
         self._execution = Execution(self.params.joints, prepared.tolerances,
-                                    int(prepared.prepared.segments.point_ns[-1]), goal_id=goal_id)
+                                    prepared.prepared.segments.end_ns, goal_id=goal_id)
         return prepared.status._replace(after_state_ns=self.last_state_ns)
 
     # -- retunes -----------------------------------------------------------------------

@@ -231,6 +231,11 @@ class TrajectorySegments(NamedTuple):
     segments: SegmentTable
     """The piece from point k to k + 1."""
 
+    @property
+    def end_ns(self) -> int:
+        """When the last point is reached, ns (a Python int, whatever ``point_ns`` holds)."""
+        return int(self.point_ns[-1])
+
 
 INT64_SAFE_NS = 2 ** 62
 

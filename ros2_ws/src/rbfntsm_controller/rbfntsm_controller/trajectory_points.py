@@ -19,6 +19,8 @@ from typing import NamedTuple, overload
 
 import numpy as np
 
+from .laws.portable import power
+
 
 class TrajectoryPoint(NamedTuple):
     """One waypoint: ``time`` s after the start, rad, rad/s, rad/s^2, N m (None: absent)."""
@@ -136,11 +138,11 @@ def _table_coefficients(table: PointTable) -> np.ndarray:
     """:func:`segment_coefficients` of every pair of consecutive rows, (N - 1, 6, n)."""
     times = table.times
     durations = times[1:] - times[:-1]
-    # Python's float power, as the one-piece function uses (numpy's rounds differently
-    # on some machines), once per distinct duration: a sampled trajectory has few
+    # libm's pow (laws.portable), which Python's ** in the one-piece function is too
+    # (NumPy's rounds differently on some CPUs), once per distinct duration: a sampled
+    # trajectory has few
     distinct, index = np.unique(durations, return_inverse=True)
-    powers = [np.array([d ** exponent for d in distinct.tolist()])[index][:, None]
-              for exponent in (2, 3, 4, 5)]
+    powers = [power(distinct, exponent)[index][:, None] for exponent in (2, 3, 4, 5)]
     T = durations[:, None]
     x0, x1 = table.positions[:-1], table.positions[1:]
     coefficients = np.zeros((durations.size, 6, table.positions.shape[1]))

@@ -27,7 +27,7 @@ which).
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from itertools import repeat
 
 import numpy as np
@@ -67,12 +67,12 @@ def power_floats(bases: Sequence[float], exponents: Sequence[float] | float) -> 
     """``base ** exponent`` per element of two equally long float lists (or one exponent
     for all), by the C library's ``pow``. inf and NaN where IEEE says so, never an error.
     """
-    def exponent_list() -> Iterable[float]:
-        return repeat(exponents) if isinstance(exponents, (int, float)) else exponents
+    # repeat() and a sequence can both be mapped over again, should the first try raise
+    exponent_list = repeat(exponents) if isinstance(exponents, (int, float)) else exponents
     try:
-        return list(map(math.pow, bases, exponent_list()))
+        return list(map(math.pow, bases, exponent_list))
     except (OverflowError, ValueError):
-        return list(map(_power_or_special, bases, exponent_list()))
+        return list(map(_power_or_special, bases, exponent_list))
 
 
 def power(base: np.ndarray, exponent: float) -> np.ndarray:
